@@ -1,0 +1,61 @@
+// Internal: a deterministic parallel loop. Work item i always produces the
+// same result whatever the thread count, because callers write item i's
+// result to slot i and derive any randomness from i.
+#pragma once
+
+#include <algorithm>
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <exception>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace ipwalk::detail {
+
+inline int resolve_threads(int threads) {
+  if (threads > 0) return threads;
+  const unsigned hw = std::thread::hardware_concurrency();
+  return hw == 0 ? 1 : static_cast<int>(hw);
+}
+
+/// Calls fn(i) for i in [0, n) on up to `threads` threads (0 = all cores).
+/// Items are handed out dynamically; the first exception is rethrown.
+template <typename Fn>
+void parallel_for(std::size_t n, int threads, Fn&& fn) {
+  const auto count = static_cast<std::size_t>(std::max(1, resolve_threads(threads)));
+  if (count == 1 || n < 2) {
+    for (std::size_t i = 0; i < n; ++i) fn(i);
+    return;
+  }
+  std::atomic<std::size_t> next{0};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  const auto worker = [&] {
+    for (std::size_t i = next++; i < n; i = next++) {
+      try {
+        fn(i);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!error) error = std::current_exception();
+        next = n;
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (std::size_t t = 1; t < std::min(count, n); ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
+}
+
+/// A well-mixed 64-bit seed for stream `index` of master seed `seed` (splitmix64).
+inline std::uint64_t stream_seed(std::uint64_t seed, std::uint64_t index) {
+  std::uint64_t z = seed + 0x9E3779B97F4A7C15ULL * (index + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+
+}  // namespace ipwalk::detail

@@ -1,0 +1,65 @@
+// Reading and writing: YAML parameter files, controller tables (CSV, JSON,
+// MATLAB .mat), C99 headers for embedded controllers, and the JSON forms of
+// ipwalk's reports. Every reader validates and throws InputError naming the
+// file, key and value.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "ipwalk/model.hpp"
+#include "ipwalk/table.hpp"
+
+namespace ipwalk {
+
+/// Parses and validates a parameter file given as text; `source` names it in errors.
+Config parse_config(const std::string& yaml_text, const std::string& source);
+/// Reads, parses and validates a parameter file.
+Config load_config(const std::string& path);
+/// Throws InputError if a value is out of its domain (non-positive mass,
+/// step_angle_max >= 45 deg, target outside [0, speed_max], ...).
+void validate(const Config& config, const std::string& source);
+
+/// CSV with header `omega,p,phi` (SI units), one node per line.
+ControllerTable table_from_csv(const std::string& text, const std::string& source);
+std::string table_to_csv(const ControllerTable& table);
+
+/// JSON object with arrays `omega`, `p`, `phi` (or such an object under `table`).
+ControllerTable table_from_json(const nlohmann::json& j, const std::string& source);
+nlohmann::json table_to_json(const ControllerTable& table);
+
+/// A table stored in a MATLAB file, in the layout of the paper's code: a
+/// struct `C` with fields `wMeasured` (n), `wTarget` (k), `p` and `phi` (n x k).
+struct MatTables {
+  std::vector<double> speeds;           ///< wMeasured
+  std::vector<double> targets;          ///< wTarget
+  std::vector<std::vector<double>> push_off;    ///< [target][node]
+  std::vector<std::vector<double>> step_angle;  ///< [target][node]
+};
+MatTables read_mat(const std::string& path);
+void write_mat(const std::string& path, const MatTables& tables);
+/// Column `target_index` of a MatTables as a controller table.
+ControllerTable mat_column(const MatTables& tables, std::size_t target_index, const std::string& source);
+/// Index of the target nearest to `target` (the first one if none is given).
+std::size_t nearest_target(const std::vector<double>& targets, std::optional<double> target);
+
+/// Reads a table by file extension: .csv, .json or .mat (for .mat, the column
+/// whose wTarget is nearest to `target`).
+ControllerTable read_table(const std::string& path, std::optional<double> target = std::nullopt);
+
+/// Writes text to a file, throwing InputError naming the path on failure.
+void write_text(const std::string& path, const std::string& text);
+
+/// A dependency-free C99 header holding the table and an interpolation
+/// function `<symbol>_control(double measured, double* push_off, double* step_angle)`
+/// that reproduces ControllerTable::at.
+std::string table_to_c_header(const ControllerTable& table, const std::string& symbol,
+                              const std::string& comment);
+
+nlohmann::json to_json(const Config& config);
+nlohmann::json to_json(const Disturbance& disturbance);
+
+}  // namespace ipwalk

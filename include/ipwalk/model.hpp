@@ -1,0 +1,159 @@
+// The inverted-pendulum walking model (MODEL.md §1-§3): parameters, limits,
+// disturbance bounds, and the step-to-step map written once as a template on
+// its scalar type (double for simulation, ipwalk::Interval for certification,
+// ceres::Jet for derivatives).
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace ipwalk {
+
+/// Bad input (a parameter file, a table, an option): the message names the
+/// file or source, the key and the offending value.
+class InputError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Physical parameters of the point-mass walker (SI units).
+struct Walker {
+  double mass = 9.91;        ///< kg
+  double gravity = 9.81;     ///< m/s^2
+  double leg_length = 0.96;  ///< m (nominal; the true one is leg_length + dl)
+};
+
+/// Actuator limits and the speed range the controller must cover.
+struct Limits {
+  double push_off_max = 12.165;         ///< kg m/s; push-off p in [0, push_off_max]
+  double step_angle_max = 0.5235987756;  ///< rad; step angle phi in [0, step_angle_max]
+  double speed_max = 2.557;             ///< rad/s; Omega_I = [0, speed_max]
+};
+
+/// Half-widths of the closed disturbance box D (paper eqs. 7-12).
+struct Disturbance {
+  double leg_length = 0.0;  ///< dl, m (model error)
+  double push_off = 0.0;    ///< dp, kg m/s (actuation)
+  double step_angle = 0.0;  ///< dphi, rad (actuation)
+  double speed = 0.0;       ///< dw, rad/s (sensing: measured = true + dw)
+};
+
+/// Resolution settings of the synthesis engine (YAML section `engine:`).
+struct EngineSettings {
+  int speed_cells = 512;       ///< measured-speed cells over [0, speed_max]
+  int push_off_steps = 64;     ///< control grid points in push-off
+  int step_angle_steps = 64;   ///< control grid points in step angle
+};
+
+/// One shipped parameter file: walker, limits, disturbances, targets.
+struct Config {
+  std::string name;              ///< short name, used for output files
+  Walker walker;
+  Limits limits;
+  Disturbance disturbance;
+  std::vector<double> targets;   ///< target mid-stance speeds w*, rad/s
+  int table_points = 50;         ///< nodes of an exported controller table
+  int verify_cells = 1000;       ///< true-speed cells of the certified verifier
+  EngineSettings engine;
+};
+
+/// The four ways a step fails (MODEL.md §1), in the order of `Step::margins`.
+enum class FailureMode : int { flight_early = 0, heel_strike = 1, flight_late = 2, fall_back = 3 };
+inline constexpr std::size_t kFailureModeCount = 4;
+inline constexpr std::array<FailureMode, kFailureModeCount> kFailureModes = {
+    FailureMode::flight_early, FailureMode::heel_strike, FailureMode::flight_late,
+    FailureMode::fall_back};
+
+/// "flight_early", "heel_strike", "flight_late", "fall_back".
+std::string_view to_string(FailureMode mode);
+/// Inverse of to_string; std::nullopt for an unknown name.
+std::optional<FailureMode> failure_mode_from_string(std::string_view name);
+
+/// The plain value of a scalar: itself for double, the `.a` part of a Jet.
+inline double scalar_value(double x) { return x; }
+template <typename Jet>
+  requires requires(const Jet& j) { j.a; }
+double scalar_value(const Jet& j) {
+  return j.a;
+}
+
+/// The quantities of a step that depend only on the applied step angle and
+/// the true leg length. Computing them once lets the speed/push-off corners of
+/// an interval box share the trigonometry; `step` below is the only place the
+/// equations are written.
+template <typename T>
+struct StepGeometry {
+  T drop;              ///< 2 (g/l)(1 - cos phi): squared-speed loss swinging down
+  T cos_twice;         ///< cos(2 phi)
+  T sin_twice;         ///< sin(2 phi)
+  T flight_limit;      ///< sqrt((g/l) cos phi): speed at which the leg unloads
+  T mass_leg;          ///< m l
+  T fall_back_limit;   ///< sqrt(drop): least speed that reaches the next mid-stance
+};
+
+template <typename T>
+StepGeometry<T> step_geometry(const T& step_angle, const T& leg_length, const Walker& walker) {
+  using std::cos;
+  using std::sin;
+  using std::sqrt;
+  const T gravity_over_leg = walker.gravity / leg_length;
+  const T drop = 2.0 * gravity_over_leg * (1.0 - cos(step_angle));
+  return StepGeometry<T>{drop,
+                         cos(2.0 * step_angle),
+                         sin(2.0 * step_angle),
+                         sqrt(gravity_over_leg * cos(step_angle)),
+                         walker.mass * leg_length,
+                         sqrt(drop)};
+}
+
+/// Result of one step from mid-stance to mid-stance. Margins are signed,
+/// positive = safe; a margin <= 0 means the step fails in that mode.
+template <typename T>
+struct Step {
+  T speed_minus;  ///< rad/s, just before push-off (eq. 1)
+  T speed_plus;   ///< rad/s, just after heel-strike (eq. 2)
+  T speed_next;   ///< rad/s, at the next mid-stance (eq. 3); meaningless if fall_back fails
+  std::array<T, kFailureModeCount> margins;  ///< indexed by FailureMode
+};
+
+/// One step with the given true speed and applied push-off, on a geometry
+/// computed by step_geometry from the applied step angle and true leg length.
+template <typename T>
+Step<T> step(const T& speed, const T& push_off, const StepGeometry<T>& geometry) {
+  using std::sqrt;
+  const T speed_minus = sqrt(speed * speed + geometry.drop);  // eq. 1
+  const T speed_plus = speed_minus * geometry.cos_twice +
+                       push_off / geometry.mass_leg * geometry.sin_twice;  // eq. 2
+  const T speed_next = sqrt(speed_plus * speed_plus - geometry.drop);      // eq. 3
+  return Step<T>{
+      speed_minus,
+      speed_plus,
+      speed_next,
+      {geometry.flight_limit - speed_minus,                                      // eq. 4
+       geometry.mass_leg * speed_minus * geometry.sin_twice -
+           push_off * geometry.cos_twice,                                        // eq. 5
+       geometry.flight_limit - speed_plus,                                       // eq. 6 upper
+       speed_plus - geometry.fall_back_limit}};                                  // eq. 6 lower
+}
+
+/// One step from true speed `speed` with applied push-off, applied step angle
+/// and true leg length.
+template <typename T>
+Step<T> step(const T& speed, const T& push_off, const T& step_angle, const T& leg_length,
+             const Walker& walker) {
+  return step(speed, push_off, step_geometry(step_angle, leg_length, walker));
+}
+
+/// The first failing mode of a double-precision step, if any.
+std::optional<FailureMode> first_failure(const Step<double>& s);
+
+/// Sqrt(g / l) for the nominal leg: the speed unit of the paper's text.
+inline double speed_unit(const Walker& walker) { return std::sqrt(walker.gravity / walker.leg_length); }
+
+}  // namespace ipwalk

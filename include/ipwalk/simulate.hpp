@@ -1,0 +1,71 @@
+// The closed loop "true speed w, measured w + dw, controls K(w + dw) plus
+// actuation errors, leg length l + dl" and the paper's Monte Carlo test
+// (MODEL.md §4, last paragraph).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+
+#include "ipwalk/model.hpp"
+#include "ipwalk/table.hpp"
+
+namespace ipwalk {
+
+/// One draw of the four errors of D.
+template <typename T>
+struct DisturbanceSample {
+  T leg_length;  ///< dl, m
+  T push_off;    ///< dp, kg m/s
+  T step_angle;  ///< dphi, rad
+  T speed;       ///< dw, rad/s
+};
+
+/// Applied inputs of one closed-loop step.
+template <typename T>
+struct AppliedStep {
+  T speed_measured;
+  T push_off;    ///< K(speed_measured).push_off + dp
+  T step_angle;  ///< K(speed_measured).step_angle + dphi
+  T leg_length;  ///< l + dl
+};
+
+template <typename T>
+AppliedStep<T> applied_inputs(const ControllerTable& table, const Walker& walker, const T& speed,
+                              const DisturbanceSample<T>& d) {
+  const T measured = speed + d.speed;  // eq. 10
+  const Control<T> u = table.at(measured);
+  return {measured, u.push_off + d.push_off, u.step_angle + d.step_angle,  // eqs. 8, 9
+          walker.leg_length + d.leg_length};                               // eq. 7
+}
+
+/// One closed-loop step: the same templated step map, fed by the table.
+template <typename T>
+Step<T> closed_loop_step(const ControllerTable& table, const Walker& walker, const T& speed,
+                         const DisturbanceSample<T>& d) {
+  const AppliedStep<T> a = applied_inputs(table, walker, speed, d);
+  return step(speed, a.push_off, a.step_angle, a.leg_length, walker);
+}
+
+struct SimulateOptions {
+  int runs = 1000;          ///< independent simulations
+  int steps = 1000;         ///< steps per simulation
+  std::uint64_t seed = 1;   ///< master seed; run r uses its own stream
+  int threads = 0;          ///< 0 = all cores; the result does not depend on it
+};
+
+struct SimulationReport {
+  int runs = 0;
+  long long steps = 0;  ///< total simulated steps (a run stops at its fall)
+  int falls = 0;
+  std::array<int, kFailureModeCount> falls_by_mode{};
+  std::optional<std::array<double, 2>> final_speed;  ///< [lo, hi] over surviving runs
+  double seconds = 0.0;
+  double steps_per_second = 0.0;
+};
+
+/// The paper's protocol: start speed uniform over [0, speed_max], dl drawn
+/// once per run, dp, dphi, dw drawn uniformly every step.
+SimulationReport simulate(const Config& config, const ControllerTable& table, const SimulateOptions& options);
+
+}  // namespace ipwalk

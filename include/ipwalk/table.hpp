@@ -1,0 +1,81 @@
+// Controller tables: measured speed -> (push-off, step angle), evaluated by
+// linear interpolation and clamped to the end values outside the table, as
+// the paper's code does (MODEL.md §3).
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "ipwalk/interval.hpp"
+#include "ipwalk/model.hpp"
+
+namespace ipwalk {
+
+/// Push-off and step angle commanded by a controller.
+template <typename T>
+struct Control {
+  T push_off;    ///< kg m/s
+  T step_angle;  ///< rad
+};
+
+/// Hull of the interpolated controller over a measured-speed interval.
+struct ControlHull {
+  Interval push_off;
+  Interval step_angle;
+};
+
+/// A controller table K: strictly increasing measured speeds with a push-off
+/// and a step angle at each. Immutable once built; construction validates.
+class ControllerTable {
+ public:
+  /// Throws InputError (naming `source`) if the columns differ in length,
+  /// have fewer than 2 rows, hold a non-finite value, or the speeds are not
+  /// strictly increasing.
+  ControllerTable(std::vector<double> speeds, std::vector<double> push_off,
+                  std::vector<double> step_angle, const std::string& source = "table");
+
+  /// Throws InputError (naming `source`) if a push-off lies outside
+  /// [0, push_off_max] or a step angle outside [0, step_angle_max].
+  void check_limits(const Limits& limits, const std::string& source = "table") const;
+
+  std::size_t size() const { return speeds_.size(); }
+  const std::vector<double>& speeds() const { return speeds_; }
+  const std::vector<double>& push_off() const { return push_off_; }
+  const std::vector<double>& step_angle() const { return step_angle_; }
+  Control<double> node(std::size_t k) const { return {push_off_[k], step_angle_[k]}; }
+
+  /// Index k of the segment [speeds[k], speeds[k+1]] that holds `measured`
+  /// (0 below the table, size()-2 above it).
+  std::size_t segment(double measured) const {
+    const auto it = std::upper_bound(speeds_.begin() + 1, speeds_.end() - 1, measured);
+    return static_cast<std::size_t>(it - speeds_.begin()) - 1;
+  }
+
+  /// K(measured): linear interpolation, clamped to the end values. Templated
+  /// so that the same lookup serves double, Interval and ceres::Jet.
+  template <typename T>
+  Control<T> at(const T& measured) const {
+    const double value = scalar_value(measured);
+    if (!(value > speeds_.front())) return {T(push_off_.front()), T(step_angle_.front())};
+    if (!(value < speeds_.back())) return {T(push_off_.back()), T(step_angle_.back())};
+    const std::size_t k = segment(value);
+    const T t = (measured - speeds_[k]) / (speeds_[k + 1] - speeds_[k]);
+    return {push_off_[k] + (push_off_[k + 1] - push_off_[k]) * t,
+            step_angle_[k] + (step_angle_[k + 1] - step_angle_[k]) * t};
+  }
+
+  /// Interval extension of K over measured speeds [lo, hi]: the hull of the
+  /// end values and of every node inside, rounded outward (it contains the
+  /// real-valued interpolant and its double-precision evaluation).
+  ControlHull hull(double lo, double hi) const;
+
+ private:
+  std::vector<double> speeds_;
+  std::vector<double> push_off_;
+  std::vector<double> step_angle_;
+};
+
+}  // namespace ipwalk

@@ -1,0 +1,102 @@
+// The certified closed-loop verifier (MODEL.md §5): proves, with outward-
+// rounded interval arithmetic, that a controller table is fall-free for every
+// true speed of [0, speed_max] and every disturbance of the closed box D,
+// including interpolation between table points and clamping at its ends; or
+// refutes it with a concrete counterexample that fails in double precision.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "ipwalk/interval.hpp"
+#include "ipwalk/model.hpp"
+#include "ipwalk/table.hpp"
+
+namespace ipwalk {
+
+struct VerifyOptions {
+  int cells = 1000;             ///< true-speed cells of [0, speed_max]
+  double measured_piece = 0.0;  ///< widest measured-speed piece (0: dw / 4)
+  int cell_bisections = 4;      ///< halvings of an undecided cell before giving up
+  EnclosureOptions enclosure;   ///< tightness of each step enclosure
+  int samples = 256;            ///< random samples per unproved cell in the counterexample search
+  std::uint64_t seed = 1;       ///< counterexample search; cell i uses stream i
+  int threads = 0;              ///< 0 = all cores; the result does not depend on it
+};
+
+enum class CellStatus { safe, fails, unknown };
+std::string_view to_string(CellStatus status);
+
+/// A concrete falling step, replayable in double precision:
+/// step(speed, push_off, step_angle, leg_length) fails in `mode`, and the
+/// applied values are those of the table at `speed_measured` plus errors
+/// inside D.
+struct Counterexample {
+  double speed;           ///< true speed, rad/s
+  double speed_measured;  ///< speed + dw
+  double push_off;        ///< applied: K(speed_measured).push_off + dp
+  double step_angle;      ///< applied: K(speed_measured).step_angle + dphi
+  double leg_length;      ///< true: l + dl
+  FailureMode mode;
+  double margin;          ///< the failing margin, <= 0
+};
+
+struct CellResult {
+  double lo = 0.0, hi = 0.0;  ///< true-speed cell [lo, hi]
+  CellStatus status = CellStatus::unknown;
+  /// Enclosure of every next speed of a fall-free step from the cell
+  /// (lo > hi: no fall-free step).
+  double next_lo = 0.0, next_hi = 0.0;
+  /// Paper's eq. 17 proved here: (w_next - w*)^2 < (w - w*)^2 for all steps.
+  bool lyapunov_decrease = false;
+  std::optional<int> steps_to_goal;  ///< worst-case steps into the goal set
+  bool viable = false;
+};
+
+using Range = std::array<double, 2>;
+
+struct VerifyReport {
+  /// True only if every cell is proved fall-free and the whole range is viable.
+  bool certified = false;
+  double target = 0.0;
+  Disturbance disturbance;
+  std::vector<CellResult> cells;
+  std::vector<Range> viable_set;       ///< maximal intervals of viable cells
+  std::optional<Range> goal_set;       ///< smallest invariant cell interval around the target
+  std::optional<int> max_steps_to_goal;  ///< over all cells, if every cell reaches the goal
+  std::vector<Counterexample> counterexamples;  ///< one per refuted cell
+  /// The paper's notion: hull of the cells where eq. 17 is not proved.
+  std::optional<Range> lyapunov_goal_set;
+  double safe_fraction = 0.0, fails_fraction = 0.0, unknown_fraction = 0.0;
+  double seconds = 0.0;
+};
+
+/// Certified analysis of one true-speed cell [lo, hi] (no search for counterexamples).
+struct CellEnclosure {
+  bool fall_free = false;
+  bool falls_somewhere = false;  ///< some sub-box falls for all its points
+  double next_lo = 0.0, next_hi = 0.0;
+};
+CellEnclosure enclose_cell(const Config& config, const ControllerTable& table, double lo, double hi,
+                           const VerifyOptions& options = {});
+
+/// Searches the cell for a failing step: random samples of (speed, D), then a
+/// local minimisation (Ceres) of each failure margin. Only returns steps that
+/// fail when replayed in double precision.
+std::optional<Counterexample> find_counterexample(const Config& config, const ControllerTable& table, double lo,
+                                                  double hi, std::uint64_t seed, int samples);
+
+/// Replays a counterexample in double precision: true if the step really
+/// fails in its mode and its applied values lie within D of the table.
+bool replay_fails(const Config& config, const ControllerTable& table, const Counterexample& c);
+
+VerifyReport verify(const Config& config, const ControllerTable& table, double target,
+                    const VerifyOptions& options = {});
+
+nlohmann::json to_json(const VerifyReport& report);
+
+}  // namespace ipwalk

@@ -1,0 +1,403 @@
+#include "ipwalk/engine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+
+namespace ipwalk {
+
+// ---------------------------------------------------------------- CellGrid
+
+CellGrid::CellGrid(std::vector<double> bounds) : bounds_(std::move(bounds)) {
+  if (bounds_.size() < 2) throw std::invalid_argument("CellGrid: need at least one cell");
+  for (std::size_t i = 1; i < bounds_.size(); ++i) {
+    if (!(bounds_[i] > bounds_[i - 1])) throw std::invalid_argument("CellGrid: bounds must strictly increase");
+  }
+}
+
+CellGrid CellGrid::uniform(double lo, double hi, int n) {
+  if (n < 1) throw std::invalid_argument("CellGrid::uniform: need at least one cell");
+  std::vector<double> b(static_cast<std::size_t>(n) + 1);
+  for (int i = 0; i <= n; ++i) b[static_cast<std::size_t>(i)] = (i == n) ? hi : lo + (hi - lo) * i / n;
+  return CellGrid(std::move(b));
+}
+
+int CellGrid::cell_of(double x) const {
+  auto it = std::lower_bound(bounds_.begin() + 1, bounds_.end() - 1, x);
+  return static_cast<int>(it - bounds_.begin()) - 1;
+}
+
+std::optional<std::pair<int, int>> CellGrid::covering(double lo, double hi) const {
+  if (!(lo <= hi) || lo < domain_lo() || hi > domain_hi()) return std::nullopt;
+  // lo lies in closed cell `first`; hi in closed cell `last`.
+  const int first = cell_of(lo);
+  auto it = std::lower_bound(bounds_.begin() + 1, bounds_.end(), hi);
+  const int last = static_cast<int>(it - bounds_.begin()) - 1;
+  return std::make_pair(first, std::max(first, last));
+}
+
+// --------------------------------------------------------- TransitionTable
+
+TransitionTable::TransitionTable(CellGrid grid, int controls)
+    : grid_(std::move(grid)), controls_(controls),
+      entries_(static_cast<std::size_t>(grid_.size()) * static_cast<std::size_t>(std::max(controls, 0))) {}
+
+void TransitionTable::set(int cell, int control, const CellTransition& t) {
+  Entry& e = entries_[index(cell, control)];
+  e = Entry{};
+  if (!t.fall_free) return;
+  const auto span = grid_.covering(t.next_lo, t.next_hi);
+  if (!span) return;
+  e.ok = true;
+  e.first = span->first;
+  e.last = span->second;
+  e.next_lo = static_cast<float>(t.next_lo);
+  e.next_hi = static_cast<float>(t.next_hi);
+}
+
+// ----------------------------------------------------------- set iteration
+
+namespace {
+
+/// prefix[i] = number of flagged cells among 0..i-1.
+std::vector<int> prefix_count(const std::vector<bool>& flags) {
+  std::vector<int> prefix(flags.size() + 1, 0);
+  for (std::size_t i = 0; i < flags.size(); ++i) prefix[i + 1] = prefix[i] + (flags[i] ? 1 : 0);
+  return prefix;
+}
+
+bool all_flagged(const std::vector<int>& prefix, int first, int last) {
+  return prefix[static_cast<std::size_t>(last) + 1] - prefix[static_cast<std::size_t>(first)] == last - first + 1;
+}
+
+}  // namespace
+
+std::vector<bool> viable_cells(const TransitionTable& t) {
+  std::vector<bool> viable(static_cast<std::size_t>(t.cells()), true);
+  for (bool changed = true; changed;) {
+    changed = false;
+    const std::vector<int> prefix = prefix_count(viable);
+    for (int c = 0; c < t.cells(); ++c) {
+      if (!viable[static_cast<std::size_t>(c)]) continue;
+      bool keeps = false;
+      for (int u = 0; u < t.controls() && !keeps; ++u) {
+        const auto& e = t.at(c, u);
+        keeps = e.ok && all_flagged(prefix, e.first, e.last);
+      }
+      if (!keeps) {
+        viable[static_cast<std::size_t>(c)] = false;
+        changed = true;
+      }
+    }
+  }
+  return viable;
+}
+
+std::optional<CellSpan> smallest_invariant_span(const TransitionTable& t, int target_cell) {
+  const int n = t.cells();
+  constexpr int kNone = std::numeric_limits<int>::max();
+  // reach[c][i]: the least `last` over controls of cell c whose next cells start at >= i.
+  std::vector<std::vector<int>> reach(static_cast<std::size_t>(n), std::vector<int>(static_cast<std::size_t>(n) + 1, kNone));
+  for (int c = 0; c < n; ++c) {
+    auto& r = reach[static_cast<std::size_t>(c)];
+    for (int u = 0; u < t.controls(); ++u) {
+      const auto& e = t.at(c, u);
+      if (e.ok) r[static_cast<std::size_t>(e.first)] = std::min(r[static_cast<std::size_t>(e.first)], e.last);
+    }
+    for (int i = n - 1; i >= 0; --i) r[static_cast<std::size_t>(i)] = std::min(r[static_cast<std::size_t>(i)], r[static_cast<std::size_t>(i) + 1]);
+  }
+  std::optional<CellSpan> best;
+  double best_width = std::numeric_limits<double>::infinity();
+  for (int first = target_cell; first >= 0; --first) {
+    // Least `last` for this `first`: grow until every cell's best control fits.
+    int last = target_cell;
+    bool feasible = true;
+    for (bool grew = true; grew && feasible;) {
+      grew = false;
+      for (int c = first; c <= last; ++c) {
+        const int need = reach[static_cast<std::size_t>(c)][static_cast<std::size_t>(first)];
+        if (need == kNone) {
+          feasible = false;
+          break;
+        }
+        if (need > last) {
+          last = need;
+          grew = true;
+        }
+      }
+    }
+    if (!feasible) continue;
+    const double width = t.grid().hi(last) - t.grid().lo(first);
+    if (width < best_width) {
+      best_width = width;
+      best = CellSpan{first, last};
+    }
+  }
+  return best;
+}
+
+std::vector<int> min_step_value(const TransitionTable& t, const std::vector<bool>& goal) {
+  const int n = t.cells();
+  std::vector<int> steps(static_cast<std::size_t>(n), -1);
+  std::vector<bool> reached(static_cast<std::size_t>(n), false);
+  for (int c = 0; c < n; ++c) {
+    if (goal[static_cast<std::size_t>(c)]) {
+      steps[static_cast<std::size_t>(c)] = 0;
+      reached[static_cast<std::size_t>(c)] = true;
+    }
+  }
+  for (int k = 1;; ++k) {
+    const std::vector<int> prefix = prefix_count(reached);
+    std::vector<int> newly;
+    for (int c = 0; c < n; ++c) {
+      if (reached[static_cast<std::size_t>(c)]) continue;
+      for (int u = 0; u < t.controls(); ++u) {
+        const auto& e = t.at(c, u);
+        if (e.ok && all_flagged(prefix, e.first, e.last)) {
+          newly.push_back(c);
+          break;
+        }
+      }
+    }
+    if (newly.empty()) break;
+    for (int c : newly) {
+      steps[static_cast<std::size_t>(c)] = k;
+      reached[static_cast<std::size_t>(c)] = true;
+    }
+  }
+  return steps;
+}
+
+bool achieves_value(const TransitionTable& t, const std::vector<int>& steps, const std::vector<bool>& goal, int cell,
+                    int control) {
+  const auto& e = t.at(cell, control);
+  if (!e.ok) return false;
+  const int value = steps[static_cast<std::size_t>(cell)];
+  if (value < 0) return false;
+  for (int c = e.first; c <= e.last; ++c) {
+    if (goal[static_cast<std::size_t>(cell)]) {
+      if (!goal[static_cast<std::size_t>(c)]) return false;
+    } else {
+      const int s = steps[static_cast<std::size_t>(c)];
+      if (s < 0 || s >= value) return false;
+    }
+  }
+  return true;
+}
+
+std::vector<std::array<double, 2>> runs_of(const CellGrid& grid, const std::vector<bool>& flags) {
+  std::vector<std::array<double, 2>> runs;
+  for (int c = 0; c < grid.size(); ++c) {
+    if (!flags[static_cast<std::size_t>(c)]) continue;
+    if (!runs.empty() && runs.back()[1] == grid.lo(c)) {
+      runs.back()[1] = grid.hi(c);
+    } else {
+      runs.push_back({grid.lo(c), grid.hi(c)});
+    }
+  }
+  return runs;
+}
+
+// -------------------------------------------------------------- WalkerModel
+
+namespace {
+
+std::vector<double> walker_bounds(const Config& config, int speed_cells) {
+  const double dw = config.disturbance.speed;
+  std::vector<double> b;
+  if (dw > 0.0) b.push_back(-dw);
+  const CellGrid inner = CellGrid::uniform(0.0, config.limits.speed_max, speed_cells);
+  b.insert(b.end(), inner.bounds().begin(), inner.bounds().end());
+  if (dw > 0.0) b.push_back(config.limits.speed_max + dw);
+  return b;
+}
+
+std::vector<double> linspace(double hi, int n) {
+  std::vector<double> v(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) v[static_cast<std::size_t>(i)] = (i == n - 1) ? hi : hi * i / (n - 1);
+  return v;
+}
+
+constexpr int kAnglePieces = 2;
+
+}  // namespace
+
+WalkerModel::WalkerModel(const Config& config, int speed_cells, int push_off_steps, int step_angle_steps)
+    : config_(config),
+      grid_(walker_bounds(config, speed_cells)),
+      push_off_(linspace(config.limits.push_off_max, push_off_steps)),
+      step_angle_(linspace(config.limits.step_angle_max, step_angle_steps)) {
+  const Disturbance& d = config.disturbance;
+  const Interval leg = Interval(config.walker.leg_length) + Interval(-d.leg_length, d.leg_length);
+  for (double phi : step_angle_) {
+    const Interval applied = Interval(phi) + Interval(-d.step_angle, d.step_angle);
+    bool monotone = true;
+    std::vector<StepGeometry<Interval>> pieces;
+    for (int k = 0; k < kAnglePieces; ++k) {
+      const double lo = applied.lower(), w = applied.upper() - applied.lower();
+      const Interval piece(k == 0 ? lo : lo + w * k / kAnglePieces,
+                           k == kAnglePieces - 1 ? applied.upper() : lo + w * (k + 1) / kAnglePieces);
+      monotone = monotone && monotone_angle(piece);
+      pieces.push_back(step_geometry(piece, leg, config.walker));
+    }
+    geometry_.push_back(std::move(pieces));
+    monotone_.push_back(monotone);
+  }
+}
+
+Control<double> WalkerModel::control(int index) const {
+  const int i = index / step_angle_steps(), j = index % step_angle_steps();
+  return {push_off_[static_cast<std::size_t>(i)], step_angle_[static_cast<std::size_t>(j)]};
+}
+
+CellTransition WalkerModel::transition(int cell, int control_index) const {
+  const Disturbance& d = config_.disturbance;
+  const double dw = d.speed;
+  const double true_lo = std::max(0.0, OutwardRounding::down(grid_.lo(cell) - dw));
+  const double true_hi = std::min(config_.limits.speed_max, OutwardRounding::up(grid_.hi(cell) + dw));
+  const Interval speed(true_lo, true_hi);
+  const int i = control_index / step_angle_steps(), j = control_index % step_angle_steps();
+  const Interval push = Interval(push_off_[static_cast<std::size_t>(i)]) + Interval(-d.push_off, d.push_off);
+  StepEnclosure e;
+  if (monotone_[static_cast<std::size_t>(j)]) {
+    for (const auto& g : geometry_[static_cast<std::size_t>(j)]) {
+      e.merge(enclose_step_corners(speed, push, g));
+      if (!e.fall_free()) return {};
+    }
+  } else {
+    const double phi = step_angle_[static_cast<std::size_t>(j)];
+    const StepBox box{speed, push, Interval(phi) + Interval(-d.step_angle, d.step_angle),
+                      Interval(config_.walker.leg_length) + Interval(-d.leg_length, d.leg_length)};
+    e = enclose_step(box, config_.walker);
+  }
+  if (!e.fall_free() || e.next_empty()) return {};
+  return {true, OutwardRounding::down(e.next_lo - dw), OutwardRounding::up(e.next_hi + dw)};
+}
+
+// ------------------------------------------------------ controller extraction
+
+namespace {
+
+constexpr int kInfinite = std::numeric_limits<int>::max();
+
+/// The worst-case steps a control guarantees from every cell of `support`,
+/// or kInfinite.
+int support_value(const TransitionTable& t, const std::vector<int>& steps, const std::vector<bool>& goal,
+                  std::optional<CellSpan> goal_span, CellSpan support, int u) {
+  int worst = 0;
+  for (int c = support.first; c <= support.second; ++c) {
+    const auto& e = t.at(c, u);
+    if (!e.ok) return kInfinite;
+    if (goal[static_cast<std::size_t>(c)] && goal_span && e.first >= goal_span->first && e.last <= goal_span->second) {
+      continue;  // stays in the goal: 0 steps
+    }
+    int next = 0;
+    for (int n = e.first; n <= e.last; ++n) {
+      const int s = steps[static_cast<std::size_t>(n)];
+      if (s < 0) return kInfinite;
+      next = std::max(next, s);
+    }
+    worst = std::max(worst, next + 1);
+  }
+  return worst;
+}
+
+/// How far the next-speed enclosures of `support` reach from the target.
+double spread(const TransitionTable& t, CellSpan support, int u, double target) {
+  double worst = 0.0;
+  for (int c = support.first; c <= support.second; ++c) {
+    const auto& e = t.at(c, u);
+    worst = std::max({worst, std::abs(e.next_hi - target), std::abs(e.next_lo - target)});
+  }
+  return worst;
+}
+
+}  // namespace
+
+EngineDesign extract_controller(const WalkerModel& model, const TransitionTable& t, double target,
+                                const std::vector<double>& node_speeds) {
+  EngineDesign design;
+  design.target = target;
+  design.node_speeds = node_speeds;
+  design.viable = viable_cells(t);
+  const CellGrid& grid = t.grid();
+  design.goal = smallest_invariant_span(t, grid.cell_of(target));
+  std::vector<bool> goal(static_cast<std::size_t>(t.cells()), false);
+  if (design.goal) {
+    for (int c = design.goal->first; c <= design.goal->second; ++c) goal[static_cast<std::size_t>(c)] = true;
+  }
+  design.steps = min_step_value(t, goal);
+
+  const int controls = t.controls();
+  const std::size_t n = node_speeds.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    const double lo = k == 0 ? grid.domain_lo() : node_speeds[k - 1];
+    const double hi = k + 1 == n ? grid.domain_hi() : node_speeds[k + 1];
+    const std::array<CellSpan, 2> supports = {CellSpan{grid.cell_of(lo), grid.cell_of(hi)},
+                                              CellSpan{grid.cell_of(node_speeds[k]), grid.cell_of(node_speeds[k])}};
+    std::vector<int> value(static_cast<std::size_t>(controls), kInfinite);
+    int best = -1;
+    for (const CellSpan& support : supports) {
+      double best_spread = std::numeric_limits<double>::infinity();
+      for (int u = 0; u < controls; ++u) {
+        value[static_cast<std::size_t>(u)] = support_value(t, design.steps, goal, design.goal, support, u);
+        if (value[static_cast<std::size_t>(u)] == kInfinite) continue;
+        const double s = spread(t, support, u, target);
+        if (best < 0 || value[static_cast<std::size_t>(u)] < value[static_cast<std::size_t>(best)] ||
+            (value[static_cast<std::size_t>(u)] == value[static_cast<std::size_t>(best)] && s < best_spread)) {
+          best = u;
+          best_spread = s;
+        }
+      }
+      if (best >= 0) break;
+    }
+    if (best < 0) {
+      // Nothing guarantees arrival: keep the control that stays fall-free
+      // with the tightest next speed from the node's own cell, if any.
+      const CellSpan own = supports[1];
+      double best_spread = std::numeric_limits<double>::infinity();
+      for (int u = 0; u < controls; ++u) {
+        if (!t.at(own.first, u).ok) continue;
+        const double s = spread(t, own, u, target);
+        if (s < best_spread) {
+          best = u;
+          best_spread = s;
+        }
+      }
+      if (best < 0) best = model.control_index(model.push_off_steps() / 2, model.step_angle_steps() / 2);
+      design.node_controls.push_back(model.control(best));
+      design.node_steps.push_back(-1);
+      const Control<double> u = model.control(best);
+      design.node_boxes.push_back({u.push_off, u.push_off, u.step_angle, u.step_angle});
+      continue;
+    }
+    const int v = value[static_cast<std::size_t>(best)];
+    design.node_controls.push_back(model.control(best));
+    design.node_steps.push_back(v);
+    // Grow a rectangle of grid controls around `best` that all achieve v.
+    const int bi = best / model.step_angle_steps(), bj = best % model.step_angle_steps();
+    int i0 = bi, i1 = bi, j0 = bj, j1 = bj;
+    const auto all_achieve = [&](int a0, int a1, int b0, int b1) {
+      for (int i = a0; i <= a1; ++i)
+        for (int j = b0; j <= b1; ++j)
+          if (value[static_cast<std::size_t>(model.control_index(i, j))] > v) return false;
+      return true;
+    };
+    for (bool grew = true; grew;) {
+      grew = false;
+      if (i0 > 0 && all_achieve(i0 - 1, i0 - 1, j0, j1)) { --i0; grew = true; }
+      if (i1 + 1 < model.push_off_steps() && all_achieve(i1 + 1, i1 + 1, j0, j1)) { ++i1; grew = true; }
+      if (j0 > 0 && all_achieve(i0, i1, j0 - 1, j0 - 1)) { --j0; grew = true; }
+      if (j1 + 1 < model.step_angle_steps() && all_achieve(i0, i1, j1 + 1, j1 + 1)) { ++j1; grew = true; }
+    }
+    design.node_boxes.push_back({model.control(model.control_index(i0, bj)).push_off,
+                                 model.control(model.control_index(i1, bj)).push_off,
+                                 model.control(model.control_index(bi, j0)).step_angle,
+                                 model.control(model.control_index(bi, j1)).step_angle});
+  }
+  return design;
+}
+
+}  // namespace ipwalk

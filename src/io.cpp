@@ -1,0 +1,467 @@
+#include "ipwalk/io.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iomanip>
+#include <numbers>
+#include <set>
+#include <sstream>
+
+#include <matio.h>
+#include <yaml-cpp/yaml.h>
+
+namespace ipwalk {
+namespace {
+
+std::string format_double(double x) {
+  std::ostringstream out;
+  out << std::setprecision(17) << x;
+  return out.str();
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path + ": cannot open file for reading");
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
+
+/// A YAML mapping with the keys that were read, to reject unknown ones.
+class YamlSection {
+ public:
+  YamlSection(const YAML::Node& node, std::string source, std::string path)
+      : node_(node), source_(std::move(source)), path_(std::move(path)) {
+    if (!node_.IsMap()) throw InputError(source_ + ": '" + label() + "' must be a mapping");
+  }
+
+  bool has(const std::string& key) const { return static_cast<bool>(node_[key]); }
+
+  YamlSection section(const std::string& key) {
+    seen_.insert(key);
+    if (!node_[key]) throw InputError(source_ + ": missing key '" + qualified(key) + "'");
+    return YamlSection(node_[key], source_, qualified(key));
+  }
+
+  double number(const std::string& key) {
+    seen_.insert(key);
+    const YAML::Node value = node_[key];
+    if (!value) throw InputError(source_ + ": missing key '" + qualified(key) + "'");
+    return to_number(value, qualified(key));
+  }
+
+  double number_or(const std::string& key, double fallback) { return has(key) ? number(key) : fallback; }
+
+  int integer_or(const std::string& key, int fallback) {
+    if (!has(key)) return fallback;
+    const double x = number(key);
+    if (!(std::floor(x) == x) || std::abs(x) > 1e9) {
+      throw InputError(source_ + ": key '" + qualified(key) + "' must be a whole number, got " + format_double(x));
+    }
+    return static_cast<int>(x);
+  }
+
+  std::string text_or(const std::string& key, const std::string& fallback) {
+    if (!has(key)) return fallback;
+    seen_.insert(key);
+    if (!node_[key].IsScalar()) throw InputError(source_ + ": key '" + qualified(key) + "' must be a string");
+    return node_[key].as<std::string>();
+  }
+
+  std::vector<double> numbers(const std::string& key) {
+    seen_.insert(key);
+    const YAML::Node value = node_[key];
+    if (!value) throw InputError(source_ + ": missing key '" + qualified(key) + "'");
+    if (!value.IsSequence()) throw InputError(source_ + ": key '" + qualified(key) + "' must be a list of numbers");
+    std::vector<double> out;
+    for (std::size_t i = 0; i < value.size(); ++i) {
+      out.push_back(to_number(value[i], qualified(key) + "[" + std::to_string(i) + "]"));
+    }
+    return out;
+  }
+
+  /// Throws on any key that was never read (a typo would otherwise be ignored).
+  void reject_unknown() const {
+    for (const auto& entry : node_) {
+      const auto key = entry.first.as<std::string>();
+      if (!seen_.count(key)) throw InputError(source_ + ": unknown key '" + qualified(key) + "'");
+    }
+  }
+
+ private:
+  std::string label() const { return path_.empty() ? "<top level>" : path_; }
+  std::string qualified(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
+
+  double to_number(const YAML::Node& value, const std::string& key) const {
+    if (!value.IsScalar()) throw InputError(source_ + ": key '" + key + "' must be a number");
+    try {
+      return value.as<double>();
+    } catch (const YAML::Exception&) {
+      throw InputError(source_ + ": key '" + key + "' must be a number, got '" + value.Scalar() + "'");
+    }
+  }
+
+  YAML::Node node_;
+  std::string source_;
+  std::string path_;
+  std::set<std::string> seen_;
+};
+
+void require(bool ok, const std::string& source, const std::string& key, double value, const std::string& rule) {
+  if (!ok) throw InputError(source + ": key '" + key + "' = " + format_double(value) + " " + rule);
+}
+
+}  // namespace
+
+void validate(const Config& c, const std::string& source) {
+  const auto positive = [&](const std::string& key, double v) {
+    require(std::isfinite(v) && v > 0.0, source, key, v, "must be finite and positive");
+  };
+  const auto non_negative = [&](const std::string& key, double v) {
+    require(std::isfinite(v) && v >= 0.0, source, key, v, "must be finite and non-negative");
+  };
+  positive("walker.mass", c.walker.mass);
+  positive("walker.gravity", c.walker.gravity);
+  positive("walker.leg_length", c.walker.leg_length);
+  positive("limits.push_off_max", c.limits.push_off_max);
+  positive("limits.step_angle_max", c.limits.step_angle_max);
+  require(c.limits.step_angle_max < std::numbers::pi / 4, source, "limits.step_angle_max", c.limits.step_angle_max,
+          "must be below 45 deg (0.7853981634 rad): the model needs cos(2 phi) > 0");
+  positive("limits.speed_max", c.limits.speed_max);
+  non_negative("disturbance.leg_length", c.disturbance.leg_length);
+  non_negative("disturbance.push_off", c.disturbance.push_off);
+  non_negative("disturbance.step_angle", c.disturbance.step_angle);
+  non_negative("disturbance.speed", c.disturbance.speed);
+  require(c.disturbance.leg_length < c.walker.leg_length, source, "disturbance.leg_length", c.disturbance.leg_length,
+          "must be smaller than walker.leg_length");
+  if (c.targets.empty()) throw InputError(source + ": key 'targets' must list at least one target speed");
+  for (std::size_t i = 0; i < c.targets.size(); ++i) {
+    const std::string key = "targets[" + std::to_string(i) + "]";
+    require(std::isfinite(c.targets[i]) && c.targets[i] >= 0.0 && c.targets[i] <= c.limits.speed_max, source, key,
+            c.targets[i], "must lie in [0, limits.speed_max = " + format_double(c.limits.speed_max) + "]");
+  }
+  require(c.table_points >= 2, source, "table_points", c.table_points, "must be at least 2");
+  require(c.verify_cells >= 1, source, "verify.cells", c.verify_cells, "must be at least 1");
+  require(c.engine.speed_cells >= 8, source, "engine.speed_cells", c.engine.speed_cells, "must be at least 8");
+  require(c.engine.push_off_steps >= 2, source, "engine.push_off_steps", c.engine.push_off_steps, "must be at least 2");
+  require(c.engine.step_angle_steps >= 2, source, "engine.step_angle_steps", c.engine.step_angle_steps,
+          "must be at least 2");
+}
+
+Config parse_config(const std::string& yaml_text, const std::string& source) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml_text);
+  } catch (const YAML::Exception& e) {
+    throw InputError(source + ": malformed YAML: " + e.what());
+  }
+  if (!root || root.IsNull()) throw InputError(source + ": empty parameter file");
+  YamlSection top(root, source, "");
+  Config c;
+  std::string stem = source;
+  if (const auto slash = stem.find_last_of('/'); slash != std::string::npos) stem = stem.substr(slash + 1);
+  if (const auto dot = stem.find_last_of('.'); dot != std::string::npos) stem = stem.substr(0, dot);
+  c.name = top.text_or("name", stem);
+
+  YamlSection walker = top.section("walker");
+  c.walker.mass = walker.number("mass");
+  c.walker.gravity = walker.number("gravity");
+  c.walker.leg_length = walker.number("leg_length");
+  walker.reject_unknown();
+
+  YamlSection limits = top.section("limits");
+  c.limits.push_off_max = limits.number("push_off_max");
+  c.limits.step_angle_max = limits.number("step_angle_max");
+  c.limits.speed_max = limits.number("speed_max");
+  limits.reject_unknown();
+
+  YamlSection disturbance = top.section("disturbance");
+  c.disturbance.leg_length = disturbance.number("leg_length");
+  c.disturbance.push_off = disturbance.number("push_off");
+  c.disturbance.step_angle = disturbance.number("step_angle");
+  c.disturbance.speed = disturbance.number("speed");
+  disturbance.reject_unknown();
+
+  c.targets = top.numbers("targets");
+  c.table_points = top.integer_or("table_points", c.table_points);
+  if (top.has("verify")) {
+    YamlSection verify = top.section("verify");
+    c.verify_cells = verify.integer_or("cells", c.verify_cells);
+    verify.reject_unknown();
+  }
+  if (top.has("engine")) {
+    YamlSection engine = top.section("engine");
+    c.engine.speed_cells = engine.integer_or("speed_cells", c.engine.speed_cells);
+    c.engine.push_off_steps = engine.integer_or("push_off_steps", c.engine.push_off_steps);
+    c.engine.step_angle_steps = engine.integer_or("step_angle_steps", c.engine.step_angle_steps);
+    engine.reject_unknown();
+  }
+  top.reject_unknown();
+  validate(c, source);
+  return c;
+}
+
+Config load_config(const std::string& path) { return parse_config(read_text(path), path); }
+
+ControllerTable table_from_csv(const std::string& text, const std::string& source) {
+  std::istringstream in(text);
+  std::string line;
+  std::size_t line_number = 0;
+  bool header_seen = false;
+  std::vector<double> speeds, push_off, step_angle;
+  const auto trim = [](std::string s) {
+    const auto b = s.find_first_not_of(" \t\r");
+    const auto e = s.find_last_not_of(" \t\r");
+    return b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
+  };
+  while (std::getline(in, line)) {
+    ++line_number;
+    line = trim(line);
+    if (line.empty() || line[0] == '#') continue;
+    if (!header_seen) {
+      std::string header;
+      for (char ch : line) if (ch != ' ' && ch != '\t') header += ch;
+      if (header != "omega,p,phi") {
+        throw InputError(source + ": line " + std::to_string(line_number) + ": expected the header 'omega,p,phi', got '" + line + "'");
+      }
+      header_seen = true;
+      continue;
+    }
+    std::array<double, 3> row{};
+    std::istringstream fields(line);
+    std::string field;
+    std::size_t column = 0;
+    static constexpr std::array<const char*, 3> kNames = {"omega", "p", "phi"};
+    while (std::getline(fields, field, ',')) {
+      if (column >= 3) throw InputError(source + ": line " + std::to_string(line_number) + ": more than 3 columns");
+      field = trim(field);
+      char* end = nullptr;
+      const double value = std::strtod(field.c_str(), &end);
+      if (field.empty() || end != field.c_str() + field.size()) {
+        throw InputError(source + ": line " + std::to_string(line_number) + ", column '" + kNames[column] +
+                         "': not a number: '" + field + "'");
+      }
+      row[column++] = value;
+    }
+    if (column != 3) throw InputError(source + ": line " + std::to_string(line_number) + ": expected 3 columns, got " + std::to_string(column));
+    speeds.push_back(row[0]);
+    push_off.push_back(row[1]);
+    step_angle.push_back(row[2]);
+  }
+  if (!header_seen) throw InputError(source + ": empty table (expected the header 'omega,p,phi')");
+  return ControllerTable(std::move(speeds), std::move(push_off), std::move(step_angle), source);
+}
+
+std::string table_to_csv(const ControllerTable& table) {
+  std::ostringstream out;
+  out << std::setprecision(17) << "omega,p,phi\n";
+  for (std::size_t k = 0; k < table.size(); ++k) {
+    out << table.speeds()[k] << ',' << table.push_off()[k] << ',' << table.step_angle()[k] << '\n';
+  }
+  return out.str();
+}
+
+ControllerTable table_from_json(const nlohmann::json& j, const std::string& source) {
+  const nlohmann::json& t = (j.is_object() && !j.contains("omega") && j.contains("table")) ? j.at("table") : j;
+  if (!t.is_object()) throw InputError(source + ": a JSON table must be an object with arrays 'omega', 'p', 'phi'");
+  const auto column = [&](const char* key) {
+    if (!t.contains(key)) throw InputError(source + ": missing key '" + key + "'");
+    const auto& a = t.at(key);
+    if (!a.is_array()) throw InputError(source + ": key '" + key + "' must be an array of numbers");
+    std::vector<double> out;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      if (!a[i].is_number()) {
+        throw InputError(source + ": key '" + key + "[" + std::to_string(i) + "]' must be a number, got " + a[i].dump());
+      }
+      out.push_back(a[i].get<double>());
+    }
+    return out;
+  };
+  return ControllerTable(column("omega"), column("p"), column("phi"), source);
+}
+
+nlohmann::json table_to_json(const ControllerTable& table) {
+  return {{"omega", table.speeds()}, {"p", table.push_off()}, {"phi", table.step_angle()}};
+}
+
+namespace {
+
+struct MatFile {
+  mat_t* handle = nullptr;
+  ~MatFile() {
+    if (handle) Mat_Close(handle);
+  }
+};
+struct MatVar {
+  matvar_t* var = nullptr;
+  ~MatVar() {
+    if (var) Mat_VarFree(var);
+  }
+};
+
+std::vector<double> mat_field(matvar_t* c, const char* name, const std::string& source, std::size_t* rows,
+                              std::size_t* cols) {
+  matvar_t* field = Mat_VarGetStructFieldByName(c, name, 0);
+  if (!field) throw InputError(source + ": struct 'C' has no field '" + name + "'");
+  if (field->class_type != MAT_C_DOUBLE || field->isComplex || field->rank != 2 || !field->data) {
+    throw InputError(source + ": field 'C." + name + "' must be a real double matrix");
+  }
+  *rows = field->dims[0];
+  *cols = field->dims[1];
+  const auto* data = static_cast<const double*>(field->data);
+  return std::vector<double>(data, data + (*rows) * (*cols));
+}
+
+}  // namespace
+
+MatTables read_mat(const std::string& path) {
+  MatFile file{Mat_Open(path.c_str(), MAT_ACC_RDONLY)};
+  if (!file.handle) throw InputError(path + ": cannot open as a MATLAB file");
+  MatVar c{Mat_VarRead(file.handle, "C")};
+  if (!c.var) throw InputError(path + ": no variable 'C' (expected the struct C with wMeasured, wTarget, p, phi)");
+  if (c.var->class_type != MAT_C_STRUCT) throw InputError(path + ": variable 'C' is not a struct");
+  std::size_t r = 0, k = 0;
+  MatTables out;
+  out.speeds = mat_field(c.var, "wMeasured", path, &r, &k);
+  if (std::min(r, k) != 1) throw InputError(path + ": field 'C.wMeasured' must be a vector, got " + std::to_string(r) + " x " + std::to_string(k));
+  out.targets = mat_field(c.var, "wTarget", path, &r, &k);
+  if (std::min(r, k) != 1) throw InputError(path + ": field 'C.wTarget' must be a vector, got " + std::to_string(r) + " x " + std::to_string(k));
+  const std::size_t n = out.speeds.size(), targets = out.targets.size();
+  for (const char* name : {"p", "phi"}) {
+    const std::vector<double> m = mat_field(c.var, name, path, &r, &k);
+    if (r != n || k != targets) {
+      throw InputError(path + ": field 'C." + name + "' must be " + std::to_string(n) + " x " + std::to_string(targets) +
+                       " (wMeasured x wTarget), got " + std::to_string(r) + " x " + std::to_string(k));
+    }
+    auto& dest = std::string(name) == "p" ? out.push_off : out.step_angle;
+    dest.assign(targets, std::vector<double>(n));
+    for (std::size_t j = 0; j < targets; ++j)
+      for (std::size_t i = 0; i < n; ++i) dest[j][i] = m[i + j * n];  // column-major
+  }
+  return out;
+}
+
+void write_mat(const std::string& path, const MatTables& t) {
+  const std::size_t n = t.speeds.size(), k = t.targets.size();
+  if (t.push_off.size() != k || t.step_angle.size() != k) throw InputError(path + ": p and phi need one column per target");
+  std::vector<double> p(n * k), phi(n * k);
+  for (std::size_t j = 0; j < k; ++j) {
+    if (t.push_off[j].size() != n || t.step_angle[j].size() != n) throw InputError(path + ": every column needs one value per speed");
+    for (std::size_t i = 0; i < n; ++i) {
+      p[i + j * n] = t.push_off[j][i];
+      phi[i + j * n] = t.step_angle[j][i];
+    }
+  }
+  MatFile file{Mat_CreateVer(path.c_str(), nullptr, MAT_FT_MAT5)};
+  if (!file.handle) throw InputError(path + ": cannot create MATLAB file");
+  const char* fields[] = {"wMeasured", "wTarget", "p", "phi"};
+  std::size_t struct_dims[2] = {1, 1};
+  MatVar c{Mat_VarCreateStruct("C", 2, struct_dims, fields, 4)};
+  const auto add = [&](const char* name, std::vector<double> data, std::size_t rows, std::size_t cols) {
+    std::size_t dims[2] = {rows, cols};
+    // MAT_F_DONT_COPY_DATA would alias our buffer; let matio copy it.
+    matvar_t* v = Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, data.data(), 0);
+    Mat_VarSetStructFieldByName(c.var, name, 0, v);
+  };
+  add("wMeasured", t.speeds, n, 1);
+  add("wTarget", t.targets, 1, k);
+  add("p", p, n, k);
+  add("phi", phi, n, k);
+  if (Mat_VarWrite(file.handle, c.var, MAT_COMPRESSION_NONE) != 0) throw InputError(path + ": writing struct C failed");
+}
+
+ControllerTable mat_column(const MatTables& t, std::size_t j, const std::string& source) {
+  if (j >= t.targets.size()) throw InputError(source + ": no target column " + std::to_string(j));
+  return ControllerTable(t.speeds, t.push_off[j], t.step_angle[j], source + " (C, target " + format_double(t.targets[j]) + ")");
+}
+
+std::size_t nearest_target(const std::vector<double>& targets, std::optional<double> target) {
+  std::size_t best = 0;
+  if (!target) return best;
+  for (std::size_t j = 1; j < targets.size(); ++j) {
+    if (std::abs(targets[j] - *target) < std::abs(targets[best] - *target)) best = j;
+  }
+  return best;
+}
+
+ControllerTable read_table(const std::string& path, std::optional<double> target) {
+  const auto ends_with = [&](const std::string& suffix) {
+    return path.size() >= suffix.size() && path.compare(path.size() - suffix.size(), suffix.size(), suffix) == 0;
+  };
+  if (ends_with(".mat")) {
+    const MatTables t = read_mat(path);
+    if (t.targets.empty()) throw InputError(path + ": field 'C.wTarget' is empty");
+    return mat_column(t, nearest_target(t.targets, target), path);
+  }
+  if (ends_with(".json")) {
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(read_text(path));
+    } catch (const nlohmann::json::parse_error& e) {
+      throw InputError(path + ": malformed JSON: " + e.what());
+    }
+    return table_from_json(j, path);
+  }
+  if (ends_with(".csv")) return table_from_csv(read_text(path), path);
+  throw InputError(path + ": unknown table format (expected .csv, .json or .mat)");
+}
+
+void write_text(const std::string& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  if (!out) throw InputError(path + ": cannot open file for writing");
+  out << text;
+  if (!out) throw InputError(path + ": writing failed");
+}
+
+std::string table_to_c_header(const ControllerTable& table, const std::string& symbol, const std::string& comment) {
+  std::string guard = symbol;
+  for (char& ch : guard) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
+  std::ostringstream out;
+  out << std::setprecision(17);
+  out << "/* " << comment << "\n * Generated by ipwalk. Dependency-free C99.\n"
+      << " * " << symbol << "_control(measured_speed [rad/s], &push_off [kg m/s], &step_angle [rad]):\n"
+      << " * linear interpolation, clamped to the end values outside the table. */\n"
+      << "#ifndef " << guard << "_H\n#define " << guard << "_H\n\n";
+  const auto array = [&](const char* suffix, const std::vector<double>& v) {
+    out << "static const double " << symbol << "_" << suffix << "[" << v.size() << "] = {";
+    for (std::size_t i = 0; i < v.size(); ++i) out << (i % 4 == 0 ? "\n    " : " ") << v[i] << (i + 1 < v.size() ? "," : "");
+    out << "\n};\n";
+  };
+  out << "#define " << guard << "_NODES " << table.size() << "\n";
+  array("speed", table.speeds());
+  array("push_off", table.push_off());
+  array("step_angle", table.step_angle());
+  out << "\nstatic inline void " << symbol << "_control(double measured, double* push_off, double* step_angle) {\n"
+      << "  const int n = " << guard << "_NODES;\n"
+      << "  int k = 0;\n"
+      << "  double t;\n"
+      << "  if (!(measured > " << symbol << "_speed[0])) {\n"
+      << "    *push_off = " << symbol << "_push_off[0];\n    *step_angle = " << symbol << "_step_angle[0];\n    return;\n  }\n"
+      << "  if (!(measured < " << symbol << "_speed[n - 1])) {\n"
+      << "    *push_off = " << symbol << "_push_off[n - 1];\n    *step_angle = " << symbol << "_step_angle[n - 1];\n    return;\n  }\n"
+      << "  while (k + 2 < n && " << symbol << "_speed[k + 1] <= measured) ++k;\n"
+      << "  t = (measured - " << symbol << "_speed[k]) / (" << symbol << "_speed[k + 1] - " << symbol << "_speed[k]);\n"
+      << "  *push_off = " << symbol << "_push_off[k] + (" << symbol << "_push_off[k + 1] - " << symbol << "_push_off[k]) * t;\n"
+      << "  *step_angle = " << symbol << "_step_angle[k] + (" << symbol << "_step_angle[k + 1] - " << symbol << "_step_angle[k]) * t;\n"
+      << "}\n\n#endif\n";
+  return out.str();
+}
+
+nlohmann::json to_json(const Disturbance& d) {
+  return {{"l", d.leg_length}, {"p", d.push_off}, {"phi", d.step_angle}, {"omega", d.speed}};
+}
+
+nlohmann::json to_json(const Config& c) {
+  return {{"name", c.name},
+          {"walker", {{"mass", c.walker.mass}, {"gravity", c.walker.gravity}, {"leg_length", c.walker.leg_length}}},
+          {"limits",
+           {{"push_off_max", c.limits.push_off_max},
+            {"step_angle_max", c.limits.step_angle_max},
+            {"speed_max", c.limits.speed_max}}},
+          {"disturbance", to_json(c.disturbance)},
+          {"targets", c.targets},
+          {"table_points", c.table_points}};
+}
+
+}  // namespace ipwalk

@@ -1,0 +1,77 @@
+#include "ipwalk/simulate.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "ipwalk/detail/parallel.hpp"
+
+namespace ipwalk {
+namespace {
+
+struct RunResult {
+  long long steps = 0;
+  std::optional<FailureMode> fall;
+  double final_speed = 0.0;
+};
+
+/// Uniform on [-half_width, half_width] from 53 random bits.
+double symmetric(std::mt19937_64& rng, double half_width) {
+  const double unit = static_cast<double>(rng() >> 11) * 0x1.0p-53;  // [0, 1)
+  return half_width * (2.0 * unit - 1.0);
+}
+
+RunResult run_once(const Config& config, const ControllerTable& table, int steps, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  const Disturbance& box = config.disturbance;
+  const double start_unit = static_cast<double>(rng() >> 11) * 0x1.0p-53;
+  double speed = config.limits.speed_max * start_unit;
+  DisturbanceSample<double> d{symmetric(rng, box.leg_length), 0.0, 0.0, 0.0};  // dl once per run
+  RunResult r;
+  for (int k = 0; k < steps; ++k) {
+    d.push_off = symmetric(rng, box.push_off);
+    d.step_angle = symmetric(rng, box.step_angle);
+    d.speed = symmetric(rng, box.speed);
+    const Step<double> s = closed_loop_step(table, config.walker, speed, d);
+    ++r.steps;
+    if (const auto mode = first_failure(s)) {
+      r.fall = mode;
+      return r;
+    }
+    speed = s.speed_next;
+  }
+  r.final_speed = speed;
+  return r;
+}
+
+}  // namespace
+
+SimulationReport simulate(const Config& config, const ControllerTable& table, const SimulateOptions& options) {
+  if (options.runs < 0 || options.steps < 0) throw InputError("simulate: --runs and --steps must be non-negative");
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<RunResult> runs(static_cast<std::size_t>(options.runs));
+  detail::parallel_for(runs.size(), options.threads, [&](std::size_t r) {
+    runs[r] = run_once(config, table, options.steps, detail::stream_seed(options.seed, r));
+  });
+  SimulationReport report;
+  report.runs = options.runs;
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (const RunResult& r : runs) {
+    report.steps += r.steps;
+    if (r.fall) {
+      ++report.falls;
+      ++report.falls_by_mode[static_cast<std::size_t>(*r.fall)];
+    } else {
+      lo = std::min(lo, r.final_speed);
+      hi = std::max(hi, r.final_speed);
+    }
+  }
+  if (lo <= hi) report.final_speed = std::array<double, 2>{lo, hi};
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  report.steps_per_second = report.seconds > 0 ? static_cast<double>(report.steps) / report.seconds : 0.0;
+  return report;
+}
+
+}  // namespace ipwalk

@@ -1,0 +1,77 @@
+#include "ipwalk/table.hpp"
+
+#include <cmath>
+#include <sstream>
+
+namespace ipwalk {
+namespace {
+
+[[noreturn]] void fail(const std::string& source, const std::string& what) {
+  throw InputError(source + ": " + what);
+}
+
+std::string row_value(const char* column, std::size_t row, double value) {
+  std::ostringstream out;
+  out.precision(17);
+  out << "row " << (row + 1) << ", column '" << column << "' = " << value;
+  return out.str();
+}
+
+}  // namespace
+
+ControllerTable::ControllerTable(std::vector<double> speeds, std::vector<double> push_off,
+                                 std::vector<double> step_angle, const std::string& source)
+    : speeds_(std::move(speeds)), push_off_(std::move(push_off)), step_angle_(std::move(step_angle)) {
+  if (speeds_.size() != push_off_.size() || speeds_.size() != step_angle_.size()) {
+    fail(source, "columns 'omega', 'p', 'phi' have different lengths (" +
+                     std::to_string(speeds_.size()) + ", " + std::to_string(push_off_.size()) +
+                     ", " + std::to_string(step_angle_.size()) + ")");
+  }
+  if (speeds_.size() < 2) {
+    fail(source, "a controller table needs at least 2 rows, got " + std::to_string(speeds_.size()));
+  }
+  for (std::size_t k = 0; k < speeds_.size(); ++k) {
+    if (!std::isfinite(speeds_[k])) fail(source, row_value("omega", k, speeds_[k]) + " is not finite");
+    if (!std::isfinite(push_off_[k])) fail(source, row_value("p", k, push_off_[k]) + " is not finite");
+    if (!std::isfinite(step_angle_[k])) fail(source, row_value("phi", k, step_angle_[k]) + " is not finite");
+    if (k > 0 && !(speeds_[k] > speeds_[k - 1])) {
+      fail(source, row_value("omega", k, speeds_[k]) +
+                       " is not greater than the previous speed (speeds must strictly increase)");
+    }
+  }
+}
+
+void ControllerTable::check_limits(const Limits& limits, const std::string& source) const {
+  for (std::size_t k = 0; k < size(); ++k) {
+    if (push_off_[k] < 0.0 || push_off_[k] > limits.push_off_max) {
+      fail(source, row_value("p", k, push_off_[k]) + " is outside [0, push_off_max = " +
+                       std::to_string(limits.push_off_max) + "]");
+    }
+    if (step_angle_[k] < 0.0 || step_angle_[k] > limits.step_angle_max) {
+      fail(source, row_value("phi", k, step_angle_[k]) + " is outside [0, step_angle_max = " +
+                       std::to_string(limits.step_angle_max) + "]");
+    }
+  }
+}
+
+ControlHull ControllerTable::hull(double lo, double hi) const {
+  using boost::numeric::hull;
+  const Control<Interval> a = at(Interval(lo, lo));
+  const Control<Interval> b = at(Interval(hi, hi));
+  Interval push = hull(a.push_off, b.push_off);
+  Interval angle = hull(a.step_angle, b.step_angle);
+  const auto first = std::upper_bound(speeds_.begin(), speeds_.end(), lo);
+  const auto last = std::lower_bound(speeds_.begin(), speeds_.end(), hi);
+  for (auto it = first; it < last; ++it) {
+    const auto k = static_cast<std::size_t>(it - speeds_.begin());
+    push = hull(push, Interval(push_off_[k]));
+    angle = hull(angle, Interval(step_angle_[k]));
+  }
+  // A few ulps more: the robot's own double-precision interpolation differs
+  // from the real-valued one by a few roundings.
+  constexpr int kUlps = 4;
+  return {Interval(OutwardRounding::down(push.lower(), kUlps), OutwardRounding::up(push.upper(), kUlps)),
+          Interval(OutwardRounding::down(angle.lower(), kUlps), OutwardRounding::up(angle.upper(), kUlps))};
+}
+
+}  // namespace ipwalk

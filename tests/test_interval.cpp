@@ -1,0 +1,156 @@
+#include "ipwalk/interval.hpp"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace ipwalk {
+namespace {
+
+const Walker kRanger{9.91, 9.81, 0.96};
+
+TEST(OutwardRounding, ArithmeticEnclosesExactResults) {
+  const Interval third = Interval(1.0) / Interval(3.0);
+  EXPECT_LT(third.lower(), third.upper());
+  EXPECT_LE(third.lower(), 1.0L / 3.0L);
+  EXPECT_GE(third.upper(), 1.0L / 3.0L);
+  const Interval root = sqrt(Interval(2.0));
+  EXPECT_LE(static_cast<long double>(root.lower()), std::sqrt(2.0L));
+  EXPECT_GE(static_cast<long double>(root.upper()), std::sqrt(2.0L));
+}
+
+TEST(OutwardRounding, TrigonometryEnclosesLongDoubleValues) {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> angle(-1.5, 1.5), width(0.0, 0.3);
+  for (int i = 0; i < 100000; ++i) {
+    const double a = angle(rng), b = a + (i % 2 ? 0.0 : width(rng));
+    const Interval x(a, b);
+    const Interval c = cos(x), s = sin(x);
+    for (long double t : {static_cast<long double>(a), static_cast<long double>(b),
+                          0.5L * (static_cast<long double>(a) + static_cast<long double>(b))}) {
+      ASSERT_LE(static_cast<long double>(c.lower()), std::cos(t));
+      ASSERT_GE(static_cast<long double>(c.upper()), std::cos(t));
+      ASSERT_LE(static_cast<long double>(s.lower()), std::sin(t));
+      ASSERT_GE(static_cast<long double>(s.upper()), std::sin(t));
+    }
+  }
+}
+
+struct RandomBox {
+  StepBox box;
+  std::array<double, 4> lo, hi;
+};
+
+RandomBox random_box(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  // Widths from tiny to wide, on log scale; angles may dip below 0.
+  const auto width = [&](double max) { return max * std::pow(10.0, -4.0 * unit(rng)); };
+  const double w0 = 2.6 * unit(rng), p0 = -1.0 + 14.0 * unit(rng), a0 = -0.06 + 0.62 * unit(rng),
+               l0 = 0.9 + 0.12 * unit(rng);
+  RandomBox r;
+  r.lo = {w0, p0, a0, l0};
+  r.hi = {w0 + width(0.4), p0 + width(2.0), a0 + width(0.1), l0 + width(0.1)};
+  r.box = StepBox{Interval(r.lo[0], r.hi[0]), Interval(r.lo[1], r.hi[1]), Interval(r.lo[2], r.hi[2]),
+                  Interval(r.lo[3], r.hi[3])};
+  return r;
+}
+
+// 10^4 random boxes x 100 random points = 10^6 points: every double step lies
+// inside the enclosure and every proved margin sign agrees.
+TEST(EncloseStep, RandomPointsLieInsideEnclosures) {
+  std::mt19937_64 rng(2026);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  long long checked_next = 0, excluded = 0, certain = 0;
+  for (int b = 0; b < 10000; ++b) {
+    const RandomBox r = random_box(rng);
+    const StepEnclosure e = enclose_step(r.box, kRanger);
+    for (int k = 0; k < 100; ++k) {
+      double x[4];
+      for (int i = 0; i < 4; ++i) {
+        // Include the box faces: a third of the coordinates sit on a bound.
+        const double u = unit(rng);
+        x[i] = u < 0.15 ? r.lo[i] : u > 0.85 ? r.hi[i] : r.lo[i] + (r.hi[i] - r.lo[i]) * unit(rng);
+      }
+      const Step<double> s = step(x[0], x[1], x[2], x[3], kRanger);
+      bool fall_free = true;
+      for (FailureMode mode : kFailureModes) {
+        const auto m = static_cast<std::size_t>(mode);
+        const double margin = s.margins[m];
+        ASSERT_GE(margin, e.margin_lo[m]) << "box " << b << " mode " << to_string(mode);
+        ASSERT_LE(margin, e.margin_hi[m]) << "box " << b << " mode " << to_string(mode);
+        if (e.status(mode) == ModeStatus::excluded) {
+          ASSERT_GT(margin, 0.0);
+          ++excluded;
+        }
+        if (e.status(mode) == ModeStatus::certain) {
+          ASSERT_LE(margin, 0.0);
+          ++certain;
+        }
+        fall_free = fall_free && margin > 0.0;
+      }
+      if (fall_free) {
+        ASSERT_GE(s.speed_next, e.next_lo) << "box " << b;
+        ASSERT_LE(s.speed_next, e.next_hi) << "box " << b;
+        ++checked_next;
+      }
+    }
+  }
+  // The test must exercise all outcomes, not pass vacuously.
+  EXPECT_GT(checked_next, 100000);
+  EXPECT_GT(excluded, 100000);
+  EXPECT_GT(certain, 1000);
+}
+
+/// The range of w_next over a dense grid of the box: a lower bound on the true range.
+std::array<double, 2> sampled_range(const StepBox& box, int n = 9) {
+  std::array<double, 2> r = {std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()};
+  const auto at = [n](const Interval& x, int i) { return x.lower() + (x.upper() - x.lower()) * i / (n - 1); };
+  for (int a = 0; a < n; ++a)
+    for (int b = 0; b < n; ++b)
+      for (int c = 0; c < n; ++c)
+        for (int d = 0; d < n; ++d) {
+          const double next = step(at(box.speed, a), at(box.push_off, b), at(box.step_angle, c), at(box.leg_length, d), kRanger).speed_next;
+          r[0] = std::min(r[0], next);
+          r[1] = std::max(r[1], next);
+        }
+  return r;
+}
+
+TEST(EncloseStep, WidthShrinksWithTheBoxAndStaysCloseToTheTrueRange) {
+  double last = std::numeric_limits<double>::infinity();
+  for (double h : {0.1, 0.05, 0.025, 0.0125, 0.00625}) {
+    const StepBox box{Interval(1.2 - h, 1.2 + h), Interval(6.0 - h, 6.0 + h), Interval(0.3 - h / 10, 0.3 + h / 10),
+                      Interval(0.96 - h / 10, 0.96 + h / 10)};
+    const StepEnclosure e = enclose_step(box, kRanger);
+    const auto truth = sampled_range(box);
+    const double width = e.next_hi - e.next_lo;
+    EXPECT_LE(e.next_lo, truth[0]);
+    EXPECT_GE(e.next_hi, truth[1]);
+    EXPECT_LT(width, 1.5 * (truth[1] - truth[0])) << "overestimation at h = " << h;
+    EXPECT_LT(width, 0.6 * last) << "roughly halves with the box";
+    last = width;
+  }
+}
+
+TEST(EncloseStep, CornerEvaluationIsTighterThanNaturalExtension) {
+  const StepBox box{Interval(1.0, 1.3), Interval(4.0, 5.5), Interval(0.25, 0.3), Interval(0.93, 0.99)};
+  const StepEnclosure tight = enclose_step(box, kRanger);
+  const Step<Interval> natural = step(box.speed, box.push_off, box.step_angle, box.leg_length, kRanger);
+  EXPECT_TRUE(tight.fall_free());
+  EXPECT_GE(tight.next_lo, natural.speed_next.lower());
+  EXPECT_LE(tight.next_hi, natural.speed_next.upper());
+  EXPECT_LT(tight.next_hi - tight.next_lo, 0.8 * boost::numeric::width(natural.speed_next));
+  const auto truth = sampled_range(box);
+  EXPECT_LT(tight.next_hi - tight.next_lo, 1.3 * (truth[1] - truth[0]));
+}
+
+TEST(EncloseStep, NegativeAnglesAreNeverProvedSafe) {
+  const StepBox box{Interval(1.0, 1.1), Interval(3.0, 4.0), Interval(-0.02, 0.03), Interval(0.95, 0.97)};
+  const StepEnclosure e = enclose_step(box, kRanger);
+  EXPECT_FALSE(e.fall_free());
+  EXPECT_NE(e.status(FailureMode::heel_strike), ModeStatus::excluded);
+}
+
+}  // namespace
+}  // namespace ipwalk

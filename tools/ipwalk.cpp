@@ -1,0 +1,146 @@
+// The ipwalk command-line tool: the only place that reads files, prints and
+// exits. Every subcommand maps to one library call.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <optional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "ipwalk/io.hpp"
+#include "ipwalk/simulate.hpp"
+#include "ipwalk/verify.hpp"
+
+namespace {
+
+using namespace ipwalk;
+
+std::string fixed(double x, int digits = 3) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, x);
+  return buf;
+}
+
+std::string range_text(const std::optional<Range>& r) {
+  if (!r) return "none";
+  return "[" + fixed((*r)[0]) + ", " + fixed((*r)[1]) + "] (width " + fixed((*r)[1] - (*r)[0]) + ")";
+}
+
+void write_json(const std::string& path, const nlohmann::json& j) { write_text(path, j.dump(2) + "\n"); }
+
+void print_verify(const std::string& label, const VerifyReport& r, std::ostream& out) {
+  const Disturbance& d = r.disturbance;
+  out << "verify " << label << ", target " << fixed(r.target) << " rad/s\n"
+      << "  " << r.cells.size() << " true-speed cells; D: dl " << fixed(d.leg_length, 4) << " m, dp "
+      << fixed(d.push_off, 4) << " kg m/s, dphi " << fixed(d.step_angle, 4) << " rad, dw " << fixed(d.speed, 4)
+      << " rad/s\n"
+      << "  proved fall-free " << fixed(100 * r.safe_fraction, 1) << " %, refuted " << fixed(100 * r.fails_fraction, 1)
+      << " %, unknown " << fixed(100 * r.unknown_fraction, 1) << " % of the speed range\n";
+  out << "  viable set:";
+  if (r.viable_set.empty()) out << " empty";
+  for (const auto& v : r.viable_set) out << " [" << fixed(v[0]) << ", " << fixed(v[1]) << "]";
+  out << "\n  goal set: " << range_text(r.goal_set) << "\n  worst-case steps to the goal set: "
+      << (r.max_steps_to_goal ? std::to_string(*r.max_steps_to_goal) : std::string("none (some speeds never arrive)"))
+      << "\n  paper's check (eq. 17): Lyapunov decrease proved outside " << range_text(r.lyapunov_goal_set) << "\n";
+  const std::size_t shown = std::min<std::size_t>(r.counterexamples.size(), 3);
+  for (std::size_t i = 0; i < shown; ++i) {
+    const Counterexample& c = r.counterexamples[i];
+    char buf[256];
+    std::snprintf(buf, sizeof buf,
+                  "  counterexample: omega %.6f, measured %.6f, applied p %.6f, phi %.6f, l %.6f -> %s (margin %.3g)\n",
+                  c.speed, c.speed_measured, c.push_off, c.step_angle, c.leg_length,
+                  std::string(to_string(c.mode)).c_str(), c.margin);
+    out << buf;
+  }
+  if (r.counterexamples.size() > shown) out << "  ... " << r.counterexamples.size() - shown << " more counterexamples\n";
+  out << "  " << (r.certified ? "CERTIFIED: fall-free and viable over all of [0, speed_max]" : "NOT CERTIFIED") << " ("
+      << fixed(r.seconds, 3) << " s)\n";
+}
+
+void print_simulation(const std::string& label, const SimulationReport& s, std::ostream& out) {
+  out << "simulate " << label << ": " << s.runs << " runs, " << s.steps << " steps, " << s.falls << " falls";
+  if (s.falls > 0) {
+    out << " (";
+    for (FailureMode m : kFailureModes) out << to_string(m) << " " << s.falls_by_mode[static_cast<std::size_t>(m)] << " ";
+    out << ")";
+  }
+  out << "\n  final speed over surviving runs: "
+      << (s.final_speed ? "[" + fixed((*s.final_speed)[0]) + ", " + fixed((*s.final_speed)[1]) + "]" : std::string("none"))
+      << " rad/s; " << fixed(s.seconds, 3) << " s, " << fixed(s.steps_per_second / 1e6, 1) << " M steps/s\n";
+}
+
+nlohmann::json simulation_json(const SimulationReport& s) {
+  nlohmann::json by_mode;
+  for (FailureMode m : kFailureModes) by_mode[std::string(to_string(m))] = s.falls_by_mode[static_cast<std::size_t>(m)];
+  return {{"runs", s.runs},
+          {"steps", s.steps},
+          {"falls", s.falls},
+          {"falls_by_mode", by_mode},
+          {"final_speed", s.final_speed ? nlohmann::json(*s.final_speed) : nlohmann::json()},
+          {"seconds", s.seconds},
+          {"steps_per_second", s.steps_per_second}};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"ipwalk: certified robust speed controllers for inverted-pendulum walking"};
+  app.require_subcommand(1);
+
+  std::string config_path, table_path, json_path;
+  std::optional<double> target;
+  VerifyOptions verify_options;
+  auto* verify_cmd = app.add_subcommand("verify", "Prove a controller table fall-free over D, or refute it");
+  verify_cmd->add_option("config", config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
+  verify_cmd->add_option("table", table_path, "controller table (.csv, .json, .mat)")->required()->check(CLI::ExistingFile);
+  verify_cmd->add_option("--target", target, "target speed w*, rad/s")->required();
+  std::optional<int> cells;
+  verify_cmd->add_option("--cells", cells, "true-speed cells (default: the config's verify.cells)")->check(CLI::PositiveNumber);
+  verify_cmd->add_option("--seed", verify_options.seed, "seed of the counterexample search");
+  verify_cmd->add_option("--threads", verify_options.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  verify_cmd->add_option("--json", json_path, "write the report as JSON");
+
+  SimulateOptions sim_options;
+  auto* sim_cmd = app.add_subcommand("simulate", "The paper's Monte Carlo test of a controller table");
+  sim_cmd->add_option("config", config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
+  sim_cmd->add_option("table", table_path, "controller table (.csv, .json, .mat)")->required()->check(CLI::ExistingFile);
+  sim_cmd->add_option("--runs", sim_options.runs, "simulations")->check(CLI::NonNegativeNumber);
+  sim_cmd->add_option("--steps", sim_options.steps, "steps per simulation")->check(CLI::NonNegativeNumber);
+  sim_cmd->add_option("--seed", sim_options.seed, "master seed");
+  sim_cmd->add_option("--threads", sim_options.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  sim_cmd->add_option("--target", target, "for .mat tables: the wTarget column nearest to this");
+  sim_cmd->add_option("--json", json_path, "write the report as JSON");
+
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    const Config config = load_config(config_path);
+    if (verify_cmd->parsed()) {
+      const ControllerTable table = read_table(table_path, target);
+      table.check_limits(config.limits, table_path);
+      verify_options.cells = cells.value_or(config.verify_cells);
+      const VerifyReport report = verify(config, table, *target, verify_options);
+      print_verify(table_path, report, std::cout);
+      if (!json_path.empty()) write_json(json_path, to_json(report));
+      return report.certified ? 0 : 1;
+    }
+    if (sim_cmd->parsed()) {
+      const ControllerTable table = read_table(table_path, target);
+      table.check_limits(config.limits, table_path);
+      const SimulationReport report = simulate(config, table, sim_options);
+      print_simulation(table_path, report, std::cout);
+      if (!json_path.empty()) write_json(json_path, simulation_json(report));
+      return 0;
+    }
+  } catch (const InputError& e) {
+    std::cerr << "ipwalk: error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "ipwalk: internal error: " << e.what() << "\n";
+    return 3;
+  }
+  return 0;
+}
