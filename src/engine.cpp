@@ -220,8 +220,6 @@ std::vector<double> linspace(double hi, int n) {
   return v;
 }
 
-constexpr int kAnglePieces = 2;
-
 }  // namespace
 
 WalkerModel::WalkerModel(const Config& config, int speed_cells, int push_off_steps, int step_angle_steps)
@@ -234,13 +232,13 @@ WalkerModel::WalkerModel(const Config& config, int speed_cells, int push_off_ste
   for (double phi : step_angle_) {
     const Interval applied = Interval(phi) + Interval(-d.step_angle, d.step_angle);
     bool monotone = true;
-    std::vector<StepGeometry<Interval>> pieces;
+    std::vector<AnglePiece> pieces;
     for (int k = 0; k < kAnglePieces; ++k) {
       const double lo = applied.lower(), w = applied.upper() - applied.lower();
       const Interval piece(k == 0 ? lo : lo + w * k / kAnglePieces,
                            k == kAnglePieces - 1 ? applied.upper() : lo + w * (k + 1) / kAnglePieces);
-      monotone = monotone && monotone_angle(piece);
-      pieces.push_back(step_geometry(piece, leg, config.walker));
+      pieces.push_back(prepare_piece(piece, leg, config.walker));
+      monotone = monotone && pieces.back().monotone;
     }
     geometry_.push_back(std::move(pieces));
     monotone_.push_back(monotone);
@@ -252,28 +250,42 @@ Control<double> WalkerModel::control(int index) const {
   return {push_off_[static_cast<std::size_t>(i)], step_angle_[static_cast<std::size_t>(j)]};
 }
 
-CellTransition WalkerModel::transition(int cell, int control_index) const {
+void WalkerModel::transitions(int cell, std::span<CellTransition> out) const {
   const Disturbance& d = config_.disturbance;
   const double dw = d.speed;
   const double true_lo = std::max(0.0, OutwardRounding::down(grid_.lo(cell) - dw));
   const double true_hi = std::min(config_.limits.speed_max, OutwardRounding::up(grid_.hi(cell) + dw));
   const Interval speed(true_lo, true_hi);
-  const int i = control_index / step_angle_steps(), j = control_index % step_angle_steps();
-  const Interval push = Interval(push_off_[static_cast<std::size_t>(i)]) + Interval(-d.push_off, d.push_off);
-  StepEnclosure e;
-  if (monotone_[static_cast<std::size_t>(j)]) {
-    for (const auto& g : geometry_[static_cast<std::size_t>(j)]) {
-      e.merge(enclose_step_corners(speed, push, g));
-      if (!e.fall_free()) return {};
+  const Interval leg = Interval(config_.walker.leg_length) + Interval(-d.leg_length, d.leg_length);
+  std::vector<Interval> push(push_off_.size());
+  for (std::size_t i = 0; i < push_off_.size(); ++i) push[i] = Interval(push_off_[i]) + Interval(-d.push_off, d.push_off);
+  std::vector<StepEnclosure> row(push_off_.size());
+  for (std::size_t j = 0; j < step_angle_.size(); ++j) {
+    std::fill(row.begin(), row.end(), StepEnclosure{});
+    if (monotone_[j]) {
+      for (const auto& g : geometry_[j]) {
+        const PieceSwing slow = swing_down(true_lo, g), fast = swing_down(true_hi, g);
+        for (std::size_t i = 0; i < push.size(); ++i) {
+          if (!row[i].fall_free()) continue;  // already known not to be fall-free
+          row[i].merge(enclose_step_corners(slow, fast, push[i], g));
+        }
+      }
+    } else {
+      const StepBox base{speed, Interval(0.0), Interval(step_angle_[j]) + Interval(-d.step_angle, d.step_angle), leg};
+      for (std::size_t i = 0; i < push.size(); ++i) {
+        StepBox box = base;
+        box.push_off = push[i];
+        row[i] = enclose_step(box, config_.walker);
+      }
     }
-  } else {
-    const double phi = step_angle_[static_cast<std::size_t>(j)];
-    const StepBox box{speed, push, Interval(phi) + Interval(-d.step_angle, d.step_angle),
-                      Interval(config_.walker.leg_length) + Interval(-d.leg_length, d.leg_length)};
-    e = enclose_step(box, config_.walker);
+    for (std::size_t i = 0; i < push.size(); ++i) {
+      const StepEnclosure& e = row[i];
+      CellTransition& t = out[static_cast<std::size_t>(control_index(static_cast<int>(i), static_cast<int>(j)))];
+      t = (!e.fall_free() || e.next_empty())
+              ? CellTransition{}
+              : CellTransition{true, OutwardRounding::down(e.next_lo - dw), OutwardRounding::up(e.next_hi + dw)};
+    }
   }
-  if (!e.fall_free() || e.next_empty()) return {};
-  return {true, OutwardRounding::down(e.next_lo - dw), OutwardRounding::up(e.next_hi + dw)};
 }
 
 // ------------------------------------------------------ controller extraction
@@ -330,59 +342,120 @@ EngineDesign extract_controller(const WalkerModel& model, const TransitionTable&
   }
   design.steps = min_step_value(t, goal);
 
+  // Per node: the controls achieving the node's best value over its support
+  // (the cells between its neighbours, whose controls the table blends with
+  // it), ranked by how tightly they hold the next speed around the target.
+  struct Candidate {
+    int control;
+    double spread;
+  };
+  constexpr std::size_t kCandidates = 48;
   const int controls = t.controls();
   const std::size_t n = node_speeds.size();
+  std::vector<std::vector<Candidate>> candidates(n);
+  std::vector<std::vector<int>> values(n);
+  design.node_steps.assign(n, -1);
   for (std::size_t k = 0; k < n; ++k) {
     const double lo = k == 0 ? grid.domain_lo() : node_speeds[k - 1];
     const double hi = k + 1 == n ? grid.domain_hi() : node_speeds[k + 1];
-    const std::array<CellSpan, 2> supports = {CellSpan{grid.cell_of(lo), grid.cell_of(hi)},
-                                              CellSpan{grid.cell_of(node_speeds[k]), grid.cell_of(node_speeds[k])}};
-    std::vector<int> value(static_cast<std::size_t>(controls), kInfinite);
-    int best = -1;
+    const int own = grid.cell_of(std::clamp(node_speeds[k], grid.domain_lo(), grid.domain_hi()));
+    const std::array<CellSpan, 2> supports = {
+        CellSpan{grid.cell_of(std::max(lo, grid.domain_lo())), grid.cell_of(std::min(hi, grid.domain_hi()))},
+        CellSpan{own, own}};
+    std::vector<int>& value = values[k];
+    value.assign(static_cast<std::size_t>(controls), kInfinite);
     for (const CellSpan& support : supports) {
-      double best_spread = std::numeric_limits<double>::infinity();
+      int best = kInfinite;
       for (int u = 0; u < controls; ++u) {
         value[static_cast<std::size_t>(u)] = support_value(t, design.steps, goal, design.goal, support, u);
-        if (value[static_cast<std::size_t>(u)] == kInfinite) continue;
-        const double s = spread(t, support, u, target);
-        if (best < 0 || value[static_cast<std::size_t>(u)] < value[static_cast<std::size_t>(best)] ||
-            (value[static_cast<std::size_t>(u)] == value[static_cast<std::size_t>(best)] && s < best_spread)) {
-          best = u;
-          best_spread = s;
-        }
+        best = std::min(best, value[static_cast<std::size_t>(u)]);
       }
-      if (best >= 0) break;
-    }
-    if (best < 0) {
-      // Nothing guarantees arrival: keep the control that stays fall-free
-      // with the tightest next speed from the node's own cell, if any.
-      const CellSpan own = supports[1];
-      double best_spread = std::numeric_limits<double>::infinity();
+      if (best == kInfinite) continue;
       for (int u = 0; u < controls; ++u) {
-        if (!t.at(own.first, u).ok) continue;
-        const double s = spread(t, own, u, target);
-        if (s < best_spread) {
-          best = u;
-          best_spread = s;
+        if (value[static_cast<std::size_t>(u)] == best) candidates[k].push_back({u, spread(t, support, u, target)});
+      }
+      design.node_steps[k] = best;
+      break;
+    }
+    if (candidates[k].empty()) {
+      // Nothing guarantees arrival: offer the fall-free controls of the
+      // node's own cell, tightest first (the node stays without a value).
+      for (int u = 0; u < controls; ++u)
+        if (t.at(own, u).ok) candidates[k].push_back({u, spread(t, CellSpan{own, own}, u, target)});
+    }
+    if (candidates[k].empty()) {
+      candidates[k].push_back({model.control_index(model.push_off_steps() / 2, model.step_angle_steps() / 2), 0.0});
+    }
+    std::sort(candidates[k].begin(), candidates[k].end(),
+              [](const Candidate& a, const Candidate& b) { return a.spread < b.spread || (a.spread == b.spread && a.control < b.control); });
+    if (candidates[k].size() > kCandidates) candidates[k].resize(kCandidates);
+  }
+
+  // Choose one candidate per node by dynamic programming: tight next speeds,
+  // and small control changes between neighbouring nodes (linear
+  // interpolation between very different controls can fall, e.g. a large
+  // push-off blended with a short step violates eq. 5).
+  const Limits& limits = model.config().limits;
+  const double speed_scale = limits.speed_max;
+  constexpr double kSmoothness = 0.25;
+  const auto jump = [&](int a, int b) {
+    const Control<double> x = model.control(a), y = model.control(b);
+    return std::abs(x.push_off - y.push_off) / limits.push_off_max +
+           std::abs(x.step_angle - y.step_angle) / limits.step_angle_max;
+  };
+  // A blend of two node controls that certainly breaks eq. 5 at the worst
+  // corner of D (slowest true speed, most push-off, least step angle,
+  // shortest leg: the margin is monotone in each) is heavily penalised.
+  const Disturbance& d = model.config().disturbance;
+  const Walker& walker = model.config().walker;
+  const auto blend_breaks_heel_strike = [&](std::size_t k, int a, int b) {
+    const Control<double> x = model.control(a), y = model.control(b);
+    for (double s : {0.25, 0.5, 0.75}) {
+      const double measured = node_speeds[k - 1] + s * (node_speeds[k] - node_speeds[k - 1]);
+      const double speed = std::max(0.0, measured - d.speed);
+      const double push = x.push_off + s * (y.push_off - x.push_off) + d.push_off;
+      const double angle = x.step_angle + s * (y.step_angle - x.step_angle) - d.step_angle;
+      const StepGeometry<double> g = step_geometry(angle, walker.leg_length - d.leg_length, walker);
+      if (!(heel_strike_margin(swing_down(speed, g), push, g) > 0.0)) return true;
+    }
+    return false;
+  };
+  constexpr double kBlendPenalty = 10.0;
+  std::vector<std::vector<double>> cost(n);
+  std::vector<std::vector<std::size_t>> from(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    cost[k].resize(candidates[k].size());
+    from[k].resize(candidates[k].size());
+    for (std::size_t a = 0; a < candidates[k].size(); ++a) {
+      double best = k == 0 ? 0.0 : std::numeric_limits<double>::infinity();
+      for (std::size_t b = 0; k > 0 && b < candidates[k - 1].size(); ++b) {
+        const int prev = candidates[k - 1][b].control, here = candidates[k][a].control;
+        const double c = cost[k - 1][b] + kSmoothness * jump(prev, here) +
+                         (blend_breaks_heel_strike(k, prev, here) ? kBlendPenalty : 0.0);
+        if (c < best) {
+          best = c;
+          from[k][a] = b;
         }
       }
-      if (best < 0) best = model.control_index(model.push_off_steps() / 2, model.step_angle_steps() / 2);
-      design.node_controls.push_back(model.control(best));
-      design.node_steps.push_back(-1);
-      const Control<double> u = model.control(best);
-      design.node_boxes.push_back({u.push_off, u.push_off, u.step_angle, u.step_angle});
-      continue;
+      cost[k][a] = best + candidates[k][a].spread / speed_scale;
     }
-    const int v = value[static_cast<std::size_t>(best)];
+  }
+  std::vector<std::size_t> pick(n);
+  pick[n - 1] = static_cast<std::size_t>(std::min_element(cost[n - 1].begin(), cost[n - 1].end()) - cost[n - 1].begin());
+  for (std::size_t k = n - 1; k > 0; --k) pick[k - 1] = from[k][pick[k]];
+
+  for (std::size_t k = 0; k < n; ++k) {
+    const int best = candidates[k][pick[k]].control;
     design.node_controls.push_back(model.control(best));
-    design.node_steps.push_back(v);
+    const int v = design.node_steps[k];
+    const std::vector<int>& value = values[k];
     // Grow a rectangle of grid controls around `best` that all achieve v.
     const int bi = best / model.step_angle_steps(), bj = best % model.step_angle_steps();
     int i0 = bi, i1 = bi, j0 = bj, j1 = bj;
     const auto all_achieve = [&](int a0, int a1, int b0, int b1) {
       for (int i = a0; i <= a1; ++i)
         for (int j = b0; j <= b1; ++j)
-          if (value[static_cast<std::size_t>(model.control_index(i, j))] > v) return false;
+          if (v < 0 || value[static_cast<std::size_t>(model.control_index(i, j))] > v) return false;
       return true;
     };
     for (bool grew = true; grew;) {

@@ -61,52 +61,94 @@ bool monotone_angle(const Interval& step_angle) {
   return step_angle.lower() > 0.0 && step_angle.upper() < quarter_pi_lower;
 }
 
-StepEnclosure enclose_step_corners(const Interval& speed, const Interval& push_off,
-                                   const StepGeometry<Interval>& geometry) {
+AnglePiece prepare_piece(const Interval& step_angle, const Interval& leg_length, const Walker& walker) {
+  const double angle_mid = boost::numeric::median(step_angle), leg_mid = boost::numeric::median(leg_length);
+  AnglePiece piece;
+  piece.over = step_geometry(DualInterval(step_angle, 0), DualInterval(leg_length, 1), walker);
+  piece.center = step_geometry(point(angle_mid), point(leg_mid), walker);
+  piece.angle_offset = step_angle - point(angle_mid);
+  piece.leg_offset = leg_length - point(leg_mid);
+  piece.monotone = monotone_angle(step_angle);
+  return piece;
+}
+
+PieceSwing swing_down(double speed, const AnglePiece& piece) {
+  return {swing_down(DualInterval(point(speed)), piece.over), swing_down(point(speed), piece.center)};
+}
+
+namespace {
+
+bool finite(const Interval& x) { return std::isfinite(x.lower()) && std::isfinite(x.upper()); }
+
+/// Mean-value form over the piece, intersected with the natural extension:
+/// q(box) lies in q(centre) + q'(box) (box - centre), and in q over the box.
+Interval tight(const Interval& at_center, const DualInterval& over, const AnglePiece& piece) {
+  const Interval& natural = over.a;
+  if (!finite(at_center) || !finite(over.v[0]) || !finite(over.v[1]) || boost::numeric::empty(at_center)) return natural;
+  const Interval mean_value = at_center + over.v[0] * piece.angle_offset + over.v[1] * piece.leg_offset;
+  if (boost::numeric::empty(natural)) return mean_value;
+  if (!boost::numeric::overlap(natural, mean_value)) return natural;  // cannot happen for sound bounds
+  return boost::numeric::intersect(natural, mean_value);
+}
+
+}  // namespace
+
+StepEnclosure enclose_step_corners(const PieceSwing& slow, const PieceSwing& fast, const Interval& push_off,
+                                   const AnglePiece& piece) {
   // For fixed (phi, l) with phi in (0, 45 deg) and speed >= 0: speed_minus
   // rises with speed; speed_plus, speed_next and the fall_back margin rise with
   // speed and push-off; flight_early falls with speed; flight_late falls with
   // both; heel_strike rises with speed and falls with push-off. So each bound
-  // is attained at one of the four (speed, push-off) corners, and evaluating
-  // there with the geometry intervals encloses it.
-  const Interval w_lo = point(speed.lower()), w_hi = point(speed.upper());
+  // is attained at one of the four (speed, push-off) corners, and enclosing
+  // each quantity over (phi, l) there encloses it over the box.
+  const DualInterval p_lo_over(point(push_off.lower())), p_hi_over(point(push_off.upper()));
   const Interval p_lo = point(push_off.lower()), p_hi = point(push_off.upper());
-  const Step<Interval> low = step(w_lo, p_lo, geometry);
-  const Step<Interval> high = step(w_hi, p_hi, geometry);
-  const Step<Interval> slow_strong = step(w_lo, p_hi, geometry);
-  const Step<Interval> fast_weak = step(w_hi, p_lo, geometry);
+  const Step<DualInterval> low_over = step_from_swing(slow.over, p_lo_over, piece.over);
+  const Step<Interval> low_center = step_from_swing(slow.center, p_lo, piece.center);
+  const Step<DualInterval> high_over = step_from_swing(fast.over, p_hi_over, piece.over);
+  const Step<Interval> high_center = step_from_swing(fast.center, p_hi, piece.center);
+  const auto low = [&](std::size_t m) { return tight(low_center.margins[m], low_over.margins[m], piece); };
+  const auto high = [&](std::size_t m) { return tight(high_center.margins[m], high_over.margins[m], piece); };
 
   constexpr auto fe = static_cast<std::size_t>(FailureMode::flight_early);
   constexpr auto hs = static_cast<std::size_t>(FailureMode::heel_strike);
   constexpr auto fl = static_cast<std::size_t>(FailureMode::flight_late);
   constexpr auto fb = static_cast<std::size_t>(FailureMode::fall_back);
   StepEnclosure e;
-  e.margin_lo[fe] = high.margins[fe].lower();
-  e.margin_hi[fe] = low.margins[fe].upper();
-  e.margin_lo[hs] = slow_strong.margins[hs].lower();
-  e.margin_hi[hs] = fast_weak.margins[hs].upper();
-  e.margin_lo[fl] = high.margins[fl].lower();
-  e.margin_hi[fl] = low.margins[fl].upper();
-  e.margin_lo[fb] = low.margins[fb].lower();
-  e.margin_hi[fb] = high.margins[fb].upper();
-  if (e.margin_hi[fb] > 0.0 && !boost::numeric::empty(high.speed_next)) {
-    // At the low corner the radicand may be negative where that corner itself
+  e.margin_lo[fe] = high(fe).lower();
+  e.margin_hi[fe] = low(fe).upper();
+  e.margin_lo[hs] = tight(heel_strike_margin(slow.center, p_hi, piece.center),
+                          heel_strike_margin(slow.over, p_hi_over, piece.over), piece).lower();
+  e.margin_hi[hs] = tight(heel_strike_margin(fast.center, p_lo, piece.center),
+                          heel_strike_margin(fast.over, p_lo_over, piece.over), piece).upper();
+  e.margin_lo[fl] = high(fl).lower();
+  e.margin_hi[fl] = low(fl).upper();
+  e.margin_lo[fb] = low(fb).lower();
+  e.margin_hi[fb] = high(fb).upper();
+  if (e.margin_hi[fb] > 0.0) {
+    const Interval next_high = tight(high_center.speed_next, high_over.speed_next, piece);
+    // At the slow corner the radicand may be negative where that corner itself
     // falls back; every fall-free point is then still above 0.
-    e.next_lo = boost::numeric::empty(low.speed_next) ? 0.0 : low.speed_next.lower();
-    e.next_hi = high.speed_next.upper();
+    const Interval next_low = tight(low_center.speed_next, low_over.speed_next, piece);
+    if (!boost::numeric::empty(next_high)) {
+      e.next_lo = boost::numeric::empty(next_low) ? 0.0 : next_low.lower();
+      e.next_hi = next_high.upper();
+    }
   }
   return e;
 }
 
 namespace {
 
-StepEnclosure enclose_piece(const Interval& speed, const Interval& push_off,
-                            const Interval& step_angle, const Interval& leg_length,
-                            const Walker& walker, int depth_left) {
-  const StepGeometry<Interval> geometry = step_geometry(step_angle, leg_length, walker);
-  StepEnclosure e = monotone_angle(step_angle)
-                        ? enclose_step_corners(speed, push_off, geometry)
-                        : enclose_natural(speed, push_off, geometry);
+StepEnclosure enclose_piece(const Interval& speed, const Interval& push_off, const Interval& step_angle,
+                            const Interval& leg_length, const Walker& walker, int depth_left) {
+  StepEnclosure e;
+  if (monotone_angle(step_angle)) {
+    const AnglePiece piece = prepare_piece(step_angle, leg_length, walker);
+    e = enclose_step_corners(swing_down(speed.lower(), piece), swing_down(speed.upper(), piece), push_off, piece);
+  } else {
+    e = enclose_natural(speed, push_off, step_geometry(step_angle, leg_length, walker));
+  }
   bool undecided = false;
   for (FailureMode mode : kFailureModes) undecided |= e.status(mode) == ModeStatus::undecided;
   if (!undecided || e.falls() || depth_left <= 0) return e;
@@ -137,8 +179,7 @@ Interval piece(const Interval& x, int k, int n) {
 
 }  // namespace
 
-StepEnclosure enclose_step(const StepBox& box, const Walker& walker,
-                           const EnclosureOptions& options) {
+StepEnclosure enclose_step(const StepBox& box, const Walker& walker, const EnclosureOptions& options) {
   const int angle_pieces = std::max(1, options.angle_pieces);
   const int leg_pieces = std::max(1, options.leg_pieces);
   StepEnclosure out;

@@ -29,8 +29,12 @@ namespace {
 using R = OutwardRounding;
 
 /// Measured-speed pieces of [lo, hi]: split at every table node inside, then
-/// into pieces no wider than `width`.
-std::vector<std::array<double, 2>> measured_pieces(const ControllerTable& table, double lo, double hi, double width) {
+/// each segment into pieces no wider than `width` and narrow enough that the
+/// controls change by at most a quarter of the actuation errors across a
+/// piece (the hull of a piece is a box, and a box is loose where push-off and
+/// step angle change together). At most `max_pieces` per segment.
+std::vector<std::array<double, 2>> measured_pieces(const ControllerTable& table, const Disturbance& d, double lo,
+                                                   double hi, double width, int max_pieces) {
   std::vector<double> cuts = {lo};
   for (double node : table.speeds())
     if (node > lo && node < hi) cuts.push_back(node);
@@ -38,7 +42,11 @@ std::vector<std::array<double, 2>> measured_pieces(const ControllerTable& table,
   std::vector<std::array<double, 2>> pieces;
   for (std::size_t s = 0; s + 1 < cuts.size(); ++s) {
     const double a = cuts[s], b = cuts[s + 1];
-    const int n = std::max(1, static_cast<int>(std::ceil((b - a) / width)));
+    const ControlHull h = table.hull(a, b);
+    double n_real = (b - a) / width;
+    if (d.push_off > 0.0) n_real = std::max(n_real, boost::numeric::width(h.push_off) / (0.25 * d.push_off));
+    if (d.step_angle > 0.0) n_real = std::max(n_real, boost::numeric::width(h.step_angle) / (0.25 * d.step_angle));
+    const int n = std::clamp(static_cast<int>(std::ceil(n_real)), 1, max_pieces);
     for (int k = 0; k < n; ++k) {
       pieces.push_back({k == 0 ? a : a + (b - a) * k / n, k == n - 1 ? b : a + (b - a) * (k + 1) / n});
     }
@@ -55,7 +63,7 @@ CellEnclosure enclose_cell_once(const Config& config, const ControllerTable& tab
                                                     : std::numeric_limits<double>::infinity();
   const Interval leg = Interval(config.walker.leg_length) + Interval(-d.leg_length, d.leg_length);
   StepEnclosure all;
-  for (const auto& [y0, y1] : measured_pieces(table, R::down(lo - dw), R::up(hi + dw), width)) {
+  for (const auto& [y0, y1] : measured_pieces(table, d, R::down(lo - dw), R::up(hi + dw), width, options.max_pieces)) {
     // True speeds consistent with a measurement in [y0, y1] and the cell.
     const double w0 = std::max({lo, 0.0, R::down(y0 - dw)});
     const double w1 = std::min(hi, R::up(y1 + dw));

@@ -127,7 +127,7 @@ TEST(EncloseStep, WidthShrinksWithTheBoxAndStaysCloseToTheTrueRange) {
     const double width = e.next_hi - e.next_lo;
     EXPECT_LE(e.next_lo, truth[0]);
     EXPECT_GE(e.next_hi, truth[1]);
-    EXPECT_LT(width, 1.5 * (truth[1] - truth[0])) << "overestimation at h = " << h;
+    EXPECT_LT(width, 1.1 * (truth[1] - truth[0])) << "overestimation at h = " << h;
     EXPECT_LT(width, 0.6 * last) << "roughly halves with the box";
     last = width;
   }
@@ -142,7 +142,7 @@ TEST(EncloseStep, CornerEvaluationIsTighterThanNaturalExtension) {
   EXPECT_LE(tight.next_hi, natural.speed_next.upper());
   EXPECT_LT(tight.next_hi - tight.next_lo, 0.8 * boost::numeric::width(natural.speed_next));
   const auto truth = sampled_range(box);
-  EXPECT_LT(tight.next_hi - tight.next_lo, 1.3 * (truth[1] - truth[0]));
+  EXPECT_LT(tight.next_hi - tight.next_lo, 1.1 * (truth[1] - truth[0]));
 }
 
 TEST(EncloseStep, NegativeAnglesAreNeverProvedSafe) {

@@ -10,6 +10,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <utility>
 #include <vector>
 
@@ -49,12 +50,14 @@ struct CellTransition {
   double next_hi = 0.0;
 };
 
-/// The model interface of the engine.
+/// The model interface of the engine: a grid of state cells, a number of
+/// controls, and for one cell the certified transition under every control
+/// (a whole row at once, so that a model can share work across controls).
 template <typename M>
-concept SetModel = requires(const M& m, int cell, int control) {
+concept SetModel = requires(const M& m, int cell, std::span<CellTransition> row) {
   { m.grid() } -> std::convertible_to<const CellGrid&>;
   { m.control_count() } -> std::convertible_to<int>;
-  { m.transition(cell, control) } -> std::convertible_to<CellTransition>;
+  m.transitions(cell, row);
 };
 
 /// Transitions of every (cell, control), reduced to the cells they reach.
@@ -133,7 +136,8 @@ class WalkerModel {
   int control_index(int push_off_index, int step_angle_index) const {
     return push_off_index * step_angle_steps() + step_angle_index;
   }
-  CellTransition transition(int cell, int control) const;
+  /// Row `cell`: out[u] for every control u = control_index(i, j).
+  void transitions(int cell, std::span<CellTransition> out) const;
   const Config& config() const { return config_; }
 
  private:
@@ -142,7 +146,8 @@ class WalkerModel {
   std::vector<double> push_off_;
   std::vector<double> step_angle_;
   /// Trigonometry of each step-angle grid point's actuation box, split in pieces.
-  std::vector<std::vector<StepGeometry<Interval>>> geometry_;
+  static constexpr int kAnglePieces = 2;
+  std::vector<std::vector<AnglePiece>> geometry_;
   std::vector<bool> monotone_;
 };
 

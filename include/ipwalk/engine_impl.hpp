@@ -1,6 +1,8 @@
 // Template implementation of compute_transitions (included by engine.hpp).
 #pragma once
 
+#include <vector>
+
 #include "ipwalk/detail/parallel.hpp"
 
 namespace ipwalk {
@@ -11,7 +13,9 @@ TransitionTable compute_transitions(const M& model, int threads) {
   TransitionTable table(grid, model.control_count());
   detail::parallel_for(static_cast<std::size_t>(grid.size()), threads, [&](std::size_t cell) {
     const int c = static_cast<int>(cell);
-    for (int u = 0; u < model.control_count(); ++u) table.set(c, u, model.transition(c, u));
+    std::vector<CellTransition> row(static_cast<std::size_t>(model.control_count()));
+    model.transitions(c, row);
+    for (int u = 0; u < model.control_count(); ++u) table.set(c, u, row[static_cast<std::size_t>(u)]);
   });
   return table;
 }

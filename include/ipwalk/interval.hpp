@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 
+#include <Eigen/Core>
 #include <boost/numeric/interval.hpp>
 
 #include "ipwalk/model.hpp"
@@ -22,8 +23,18 @@ namespace ipwalk {
 struct OutwardRounding {
   static constexpr int kTranscendentalUlps = 4;
 
-  static double down(double x) { return std::nextafter(x, -std::numeric_limits<double>::infinity()); }
-  static double up(double x) { return std::nextafter(x, std::numeric_limits<double>::infinity()); }
+  /// At least one ulp below / above x (x finite): |x| 2^-52 is between one
+  /// and two ulps of x, and the difference rounds to a representable value
+  /// at least one ulp away; the smallest subnormal covers x near 0. Cheaper
+  /// than std::nextafter and as sound for bounding a round-to-nearest result.
+  static double down(double x) {
+    const double r = x - (std::abs(x) * 0x1p-52 + std::numeric_limits<double>::denorm_min());
+    return std::isnan(r) ? x : r;
+  }
+  static double up(double x) {
+    const double r = x + (std::abs(x) * 0x1p-52 + std::numeric_limits<double>::denorm_min());
+    return std::isnan(r) ? x : r;
+  }
   static double down(double x, int ulps) {
     for (int i = 0; i < ulps; ++i) x = down(x);
     return x;
@@ -66,6 +77,30 @@ using Interval = boost::numeric::interval<
     double, boost::numeric::interval_lib::policies<
                 boost::numeric::interval_lib::save_state_nothing<OutwardRounding>,
                 boost::numeric::interval_lib::checking_base<double>>>;
+
+}  // namespace ipwalk
+
+// Eigen needs to know the interval type to hold it in ceres::Jet's derivative
+// vector (forward-mode derivatives enclosed over boxes).
+namespace Eigen {
+template <>
+struct NumTraits<ipwalk::Interval> : GenericNumTraits<double> {
+  using Real = ipwalk::Interval;
+  using NonInteger = ipwalk::Interval;
+  using Nested = ipwalk::Interval;
+  using Literal = double;
+  enum { IsComplex = 0, IsInteger = 0, IsSigned = 1, RequireInitialization = 1, ReadCost = 2, AddCost = 8, MulCost = 16 };
+};
+}  // namespace Eigen
+
+#include <ceres/jet.h>
+
+namespace ipwalk {
+
+/// An interval with enclosures of its derivatives with respect to the step
+/// angle and the leg length: the same templated step map, evaluated with it,
+/// bounds the slopes over a box (for the mean-value form).
+using DualInterval = ceres::Jet<Interval, 2>;
 
 /// Midpoint, so that templates written on scalar_value (table lookup) accept
 /// intervals; callers pass degenerate intervals where the point matters.
@@ -111,28 +146,46 @@ struct StepEnclosure {
 
 /// How hard enclose_step works for tightness.
 struct EnclosureOptions {
-  int angle_pieces = 4;  ///< initial uniform split of the step-angle interval
-  int leg_pieces = 2;    ///< initial uniform split of the leg-length interval
+  int angle_pieces = 2;  ///< initial uniform split of the step-angle interval
+  int leg_pieces = 1;    ///< initial uniform split of the leg-length interval
   int max_depth = 3;     ///< extra bisections of a piece whose modes are undecided
 };
 
 /// Certified enclosure of the step over `box`. Speed and push-off are handled
 /// exactly by monotonicity (corner evaluation) wherever the step angle lies in
-/// (0, 45 deg); elsewhere by the natural interval extension. Step angle and
-/// leg length are split and, where a mode is undecided, bisected further.
+/// (0, 45 deg); step angle and leg length by the mean-value form (slopes from
+/// DualInterval), intersected with the natural interval extension. Outside
+/// (0, 45 deg) the natural extension over the whole box is used. Step angle
+/// and leg length are split and, where a mode is undecided, bisected further.
 StepEnclosure enclose_step(const StepBox& box, const Walker& walker,
                            const EnclosureOptions& options = {});
-
-/// The same, with the geometry (trigonometry of one step-angle x leg-length
-/// piece) precomputed; used by the engine, which sweeps speed and push-off
-/// over fixed angle pieces. `speed` and `push_off` are handled by corners,
-/// which requires every angle in the piece to lie in (0, 45 deg); callers
-/// check with monotone_angle().
-StepEnclosure enclose_step_corners(const Interval& speed, const Interval& push_off,
-                                   const StepGeometry<Interval>& geometry);
 
 /// True when every angle of `step_angle` lies strictly inside (0, 45 deg),
 /// where w_next and the margins are monotone in speed and push-off.
 bool monotone_angle(const Interval& step_angle);
+
+/// One (step-angle, leg-length) piece, prepared for corner enclosures: its
+/// geometry with slopes, and its geometry at the piece's centre. The engine
+/// prepares each piece once and sweeps speed and push-off over it.
+struct AnglePiece {
+  StepGeometry<DualInterval> over;  ///< over the whole piece, with slopes
+  StepGeometry<Interval> center;    ///< at the centre (thin intervals)
+  Interval angle_offset;            ///< piece step angle - centre
+  Interval leg_offset;              ///< piece leg length - centre
+  bool monotone = false;            ///< monotone_angle(piece step angle)
+};
+AnglePiece prepare_piece(const Interval& step_angle, const Interval& leg_length, const Walker& walker);
+
+/// swing_down at one speed over a piece, in both forms.
+struct PieceSwing {
+  DualInterval over;
+  Interval center;
+};
+PieceSwing swing_down(double speed, const AnglePiece& piece);
+
+/// Corner enclosure over a monotone piece for true speeds between the two
+/// speeds whose swings are given, and the push-off interval.
+StepEnclosure enclose_step_corners(const PieceSwing& slow, const PieceSwing& fast, const Interval& push_off,
+                                   const AnglePiece& piece);
 
 }  // namespace ipwalk

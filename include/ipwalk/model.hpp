@@ -102,13 +102,16 @@ StepGeometry<T> step_geometry(const T& step_angle, const T& leg_length, const Wa
   using std::cos;
   using std::sin;
   using std::sqrt;
-  const T gravity_over_leg = walker.gravity / leg_length;
-  const T drop = 2.0 * gravity_over_leg * (1.0 - cos(step_angle));
+  // Constants as T, so that scalar types without mixed double arithmetic
+  // (ceres::Jet over intervals) work too.
+  const T one(1.0), two(2.0);
+  const T gravity_over_leg = T(walker.gravity) / leg_length;
+  const T drop = two * gravity_over_leg * (one - cos(step_angle));
   return StepGeometry<T>{drop,
-                         cos(2.0 * step_angle),
-                         sin(2.0 * step_angle),
+                         cos(two * step_angle),
+                         sin(two * step_angle),
                          sqrt(gravity_over_leg * cos(step_angle)),
-                         walker.mass * leg_length,
+                         T(walker.mass) * leg_length,
                          sqrt(drop)};
 }
 
@@ -122,24 +125,40 @@ struct Step {
   std::array<T, kFailureModeCount> margins;  ///< indexed by FailureMode
 };
 
+/// Swing-down from mid-stance to just before push-off (eq. 1).
+template <typename T>
+T swing_down(const T& speed, const StepGeometry<T>& geometry) {
+  using std::sqrt;
+  return sqrt(speed * speed + geometry.drop);
+}
+
+/// Heel-strike margin: the collision impulse must push (eq. 5, as corrected in MODEL.md §1).
+template <typename T>
+T heel_strike_margin(const T& speed_minus, const T& push_off, const StepGeometry<T>& geometry) {
+  return geometry.mass_leg * speed_minus * geometry.sin_twice - push_off * geometry.cos_twice;
+}
+
+/// The rest of the step from the speed just before push-off.
+template <typename T>
+Step<T> step_from_swing(const T& speed_minus, const T& push_off, const StepGeometry<T>& geometry) {
+  using std::sqrt;
+  const T speed_plus = speed_minus * geometry.cos_twice +
+                       push_off / geometry.mass_leg * geometry.sin_twice;  // eq. 2
+  const T speed_next = sqrt(speed_plus * speed_plus - geometry.drop);      // eq. 3
+  return Step<T>{speed_minus,
+                 speed_plus,
+                 speed_next,
+                 {geometry.flight_limit - speed_minus,                      // eq. 4
+                  heel_strike_margin(speed_minus, push_off, geometry),      // eq. 5
+                  geometry.flight_limit - speed_plus,                       // eq. 6, upper
+                  speed_plus - geometry.fall_back_limit}};                  // eq. 6, lower
+}
+
 /// One step with the given true speed and applied push-off, on a geometry
 /// computed by step_geometry from the applied step angle and true leg length.
 template <typename T>
 Step<T> step(const T& speed, const T& push_off, const StepGeometry<T>& geometry) {
-  using std::sqrt;
-  const T speed_minus = sqrt(speed * speed + geometry.drop);  // eq. 1
-  const T speed_plus = speed_minus * geometry.cos_twice +
-                       push_off / geometry.mass_leg * geometry.sin_twice;  // eq. 2
-  const T speed_next = sqrt(speed_plus * speed_plus - geometry.drop);      // eq. 3
-  return Step<T>{
-      speed_minus,
-      speed_plus,
-      speed_next,
-      {geometry.flight_limit - speed_minus,                                      // eq. 4
-       geometry.mass_leg * speed_minus * geometry.sin_twice -
-           push_off * geometry.cos_twice,                                        // eq. 5
-       geometry.flight_limit - speed_plus,                                       // eq. 6 upper
-       speed_plus - geometry.fall_back_limit}};                                  // eq. 6 lower
+  return step_from_swing(swing_down(speed, geometry), push_off, geometry);
 }
 
 /// One step from true speed `speed` with applied push-off, applied step angle

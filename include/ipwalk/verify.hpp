@@ -21,6 +21,7 @@ namespace ipwalk {
 struct VerifyOptions {
   int cells = 1000;             ///< true-speed cells of [0, speed_max]
   double measured_piece = 0.0;  ///< widest measured-speed piece (0: dw / 4)
+  int max_pieces = 64;          ///< most pieces per table segment inside one measured window
   int cell_bisections = 4;      ///< halvings of an undecided cell before giving up
   EnclosureOptions enclosure;   ///< tightness of each step enclosure
   int samples = 256;            ///< random samples per unproved cell in the counterexample search
