@@ -30,6 +30,8 @@ add_library(ipwalk_core
   src/verify.cpp
   src/simulate.cpp
   src/engine.cpp
+  src/refine.cpp
+  src/design.cpp
 )
 target_include_directories(ipwalk_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_options(ipwalk_core PRIVATE ${IPWALK_WARNINGS})

@@ -10,6 +10,9 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <unistd.h>
+
+#include "ipwalk/design.hpp"
 #include "ipwalk/io.hpp"
 #include "ipwalk/simulate.hpp"
 #include "ipwalk/verify.hpp"
@@ -84,6 +87,23 @@ nlohmann::json simulation_json(const SimulationReport& s) {
           {"steps_per_second", s.steps_per_second}};
 }
 
+void print_design(const DesignReport& report, std::ostream& out) {
+  out << "| controller | target (rad/s) | certified | goal set (rad/s) | worst-case steps | nodes (inserted) | refined | seconds |\n"
+      << "|---|---|---|---|---|---|---|---|\n";
+  for (const DesignedController& c : report.controllers) {
+    const VerifyReport& r = c.certificate;
+    out << "| " << c.name << " | " << fixed(c.target) << " | " << (r.certified ? "yes" : "NO") << " | "
+        << (r.goal_set ? "[" + fixed((*r.goal_set)[0]) + ", " + fixed((*r.goal_set)[1]) + "]" : std::string("none")) << " | "
+        << (r.max_steps_to_goal ? std::to_string(*r.max_steps_to_goal) : std::string("-")) << " | " << c.table.size()
+        << " (" << c.inserted_points << ") | " << c.refined_nodes << " | " << fixed(c.seconds, 3) << " |\n";
+  }
+  out << "total " << fixed(report.seconds, 3) << " s (engine transitions " << fixed(report.transition_seconds, 3)
+      << " s)\n";
+  for (const DesignedController& c : report.controllers) {
+    if (!c.certificate.certified) out << "WARNING: " << c.name << " is " << c.note << "\n";
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -114,6 +134,21 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--target", target, "for .mat tables: the wTarget column nearest to this");
   sim_cmd->add_option("--json", json_path, "write the report as JSON");
 
+  std::string out_dir = "results";
+  std::vector<double> design_targets;
+  std::optional<int> points;
+  std::string table_format = "csv";
+  DesignOptions design_options;
+  bool no_refine = false;
+  auto* design_cmd = app.add_subcommand("design", "Design certified controllers with the reachability engine");
+  design_cmd->add_option("config", config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
+  design_cmd->add_option("--out", out_dir, "output folder");
+  design_cmd->add_option("--target", design_targets, "target speeds, rad/s (default: the config's)");
+  design_cmd->add_option("--points", points, "even table nodes (default: the config's table_points)")->check(CLI::Range(2, 100000));
+  design_cmd->add_option("--threads", design_options.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  design_cmd->add_option("--format", table_format, "also write the tables as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
+  design_cmd->add_flag("--no-refine", no_refine, "skip the Ceres refinement (engine controls only)");
+
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -134,6 +169,42 @@ int main(int argc, char** argv) {
       print_simulation(table_path, report, std::cout);
       if (!json_path.empty()) write_json(json_path, simulation_json(report));
       return 0;
+    }
+    if (design_cmd->parsed()) {
+      design_options.points = points;
+      design_options.refine = !no_refine;
+      const bool terminal = isatty(STDERR_FILENO) != 0;
+      const DesignReport report = design(config, design_targets, design_options, [&](const std::string& message) {
+        if (terminal) std::cerr << "  ... " << message << "\n";
+      });
+      std::filesystem::create_directories(out_dir);
+      nlohmann::json controllers = nlohmann::json::array();
+      MatTables mat;
+      for (const DesignedController& c : report.controllers) {
+        const std::string stem = (std::filesystem::path(out_dir) / c.name).string();
+        write_text(stem + ".csv", table_to_csv(c.table));
+        write_json(stem + ".json", to_json(c, config));
+        write_text(stem + ".h", table_to_c_header(c.table, c_symbol(c.name),
+                                                  c.name + ": target " + fixed(c.target, 6) + " rad/s, " +
+                                                      (c.certificate.certified ? "certified" : "NOT certified") +
+                                                      " by ipwalk over the disturbance box of " + config_path));
+        controllers.push_back(summary_json(c));
+      }
+      if (table_format == "mat") {
+        // The paper's layout needs one speed column for all targets.
+        for (const DesignedController& c : report.controllers) {
+          const std::string stem = (std::filesystem::path(out_dir) / c.name).string();
+          write_mat(stem + ".mat", MatTables{c.table.speeds(), {c.target}, {c.table.push_off()}, {c.table.step_angle()}});
+        }
+      }
+      write_json((std::filesystem::path(out_dir) / "report.json").string(),
+                 {{"config", config_path}, {"controllers", controllers}, {"seconds", report.seconds},
+                  {"transition_seconds", report.transition_seconds}});
+      print_design(report, std::cout);
+      std::cout << "wrote " << report.controllers.size() << " controllers (.csv, .json, .h) and report.json to " << out_dir << "\n";
+      const bool all = std::all_of(report.controllers.begin(), report.controllers.end(),
+                                   [](const DesignedController& c) { return c.certificate.certified; });
+      return all ? 0 : 1;
     }
   } catch (const InputError& e) {
     std::cerr << "ipwalk: error: " << e.what() << "\n";

@@ -1,0 +1,208 @@
+#include "ipwalk/io.hpp"
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+#include <matio.h>
+
+#include "fixtures.hpp"
+
+namespace ipwalk {
+namespace {
+
+std::string read(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::string paper_text() { return read(testing::source_path("grids/ranger-paper.yaml")); }
+
+/// The message of the InputError that parsing `text` raises ("" if none).
+std::string config_error(const std::string& text) {
+  try {
+    parse_config(text, "test.yaml");
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+std::string replace(std::string text, const std::string& from, const std::string& to) {
+  const auto at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  return text.replace(at, from.size(), to);
+}
+
+TEST(Config, ShippedFilesMatchTableI) {
+  const Config paper = testing::paper_config();
+  EXPECT_EQ(paper.name, "ranger-paper");
+  EXPECT_DOUBLE_EQ(paper.walker.mass, 9.91);
+  EXPECT_NEAR(paper.limits.push_off_max, 0.4 * 9.91 * std::sqrt(9.81 * 0.96), 1e-12);
+  EXPECT_NEAR(paper.limits.speed_max, 0.8 * std::sqrt(9.81 / 0.96), 1e-12);
+  EXPECT_NEAR(paper.disturbance.speed, 0.05 * paper.limits.speed_max, 1e-12);
+  EXPECT_NEAR(paper.disturbance.push_off, 0.05 * paper.limits.push_off_max, 1e-12);
+  EXPECT_NEAR(paper.disturbance.step_angle, 0.05 * paper.limits.step_angle_max, 1e-12);
+  EXPECT_NEAR(paper.disturbance.leg_length, 0.05 * paper.walker.leg_length, 1e-12);
+  ASSERT_EQ(paper.targets.size(), 3u);
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(paper.targets[k], 0.2 * (k + 1) * std::sqrt(9.81 / 0.96), 1e-12);
+  EXPECT_EQ(paper.table_points, 50);
+
+  const Config code = load_config(testing::source_path("grids/ranger-code.yaml"));
+  EXPECT_DOUBLE_EQ(code.disturbance.speed, 0.04);
+  EXPECT_EQ(code.disturbance.push_off, paper.disturbance.push_off);
+  EXPECT_EQ(code.targets, paper.targets);
+}
+
+TEST(Config, ErrorsNameFileKeyAndValue) {
+  const std::string text = paper_text();
+  const auto expect_error = [&](const std::string& from, const std::string& to, std::initializer_list<std::string> words) {
+    const std::string e = config_error(replace(text, from, to));
+    ASSERT_FALSE(e.empty()) << "accepted " << to;
+    for (const std::string& w : words) EXPECT_NE(e.find(w), std::string::npos) << "'" << w << "' not in: " << e;
+  };
+  expect_error("mass: 9.91", "mass: -1", {"test.yaml", "walker.mass", "-1", "positive"});
+  expect_error("mass: 9.91", "mass: 0", {"walker.mass", "0"});
+  expect_error("mass: 9.91", "mass: .nan", {"walker.mass", "nan"});
+  expect_error("mass: 9.91", "mass: heavy", {"walker.mass", "heavy"});
+  expect_error("leg_length: 0.96 ", "leg_length: .inf ", {"walker.leg_length", "inf"});
+  expect_error("step_angle_max: 0.5235987755982988", "step_angle_max: 0.8", {"limits.step_angle_max", "0.8", "45"});
+  expect_error("push_off: 0.6082383094018332", "push_off: -0.1", {"disturbance.push_off", "-0.1"});
+  expect_error("targets: [0.6393355926272212,", "targets: [3.0,", {"targets[0]", "3"});
+  expect_error("  speed_max: 2.5573423705088847       # rad/s = 0.8 sqrt(g/l)\n", "\n", {"missing key", "limits.speed_max"});
+  expect_error("table_points: 50", "table_points: 2.5", {"table_points", "whole number"});
+  expect_error("table_points: 50", "table_pionts: 50", {"unknown key", "table_pionts"});
+  expect_error("  speed_cells: 512", "  speed_cells: 4", {"engine.speed_cells", "4"});
+  EXPECT_NE(config_error("walker: [1, 2\n").find("malformed YAML"), std::string::npos);
+  EXPECT_NE(config_error("").find("empty"), std::string::npos);
+  EXPECT_THROW(load_config("/nonexistent/ranger.yaml"), InputError);
+}
+
+class MatFiles : public ::testing::Test {
+ protected:
+  std::string path(const std::string& name) const {
+    const auto dir = std::filesystem::temp_directory_path() / ("ipwalk-test-" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir);
+    return (dir / name).string();
+  }
+};
+
+TEST_F(MatFiles, RoundTripIsIdentical) {
+  MatTables t;
+  t.speeds = {0.0, 0.5, 1.0 / 3.0 + 1.0, 2.5573423705088847};
+  t.targets = {0.6393355926272212, 1.2786711852544423};
+  t.push_off = {{12.0, 6.0, 0.1, 0.0}, {11.0, 7.0, 1.0 / 7.0, 0.0}};
+  t.step_angle = {{0.4, 0.2, 0.25, 0.3}, {0.41, 0.21, 0.26, 0.31}};
+  const std::string file = path("roundtrip.mat");
+  write_mat(file, t);
+  const MatTables back = read_mat(file);
+  EXPECT_EQ(back.speeds, t.speeds);
+  EXPECT_EQ(back.targets, t.targets);
+  EXPECT_EQ(back.push_off, t.push_off);
+  EXPECT_EQ(back.step_angle, t.step_angle);
+  // read_table picks the column nearest to the requested target.
+  const ControllerTable second = read_table(file, 1.2);
+  EXPECT_EQ(second.push_off(), t.push_off[1]);
+  const ControllerTable first = read_table(file);
+  EXPECT_EQ(first.step_angle(), t.step_angle[0]);
+}
+
+/// Writes a .mat file with matio directly, to make malformed layouts.
+void write_raw(const std::string& file, const std::vector<std::pair<std::string, std::vector<std::size_t>>>& fields,
+               bool as_struct = true) {
+  mat_t* mat = Mat_CreateVer(file.c_str(), nullptr, MAT_FT_MAT5);
+  ASSERT_NE(mat, nullptr);
+  if (!as_struct) {
+    std::vector<double> data(4, 1.0);
+    std::size_t dims[2] = {2, 2};
+    matvar_t* v = Mat_VarCreate("C", MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, data.data(), 0);
+    Mat_VarWrite(mat, v, MAT_COMPRESSION_NONE);
+    Mat_VarFree(v);
+    Mat_Close(mat);
+    return;
+  }
+  std::vector<const char*> names;
+  for (const auto& f : fields) names.push_back(f.first.c_str());
+  std::size_t one[2] = {1, 1};
+  matvar_t* c = Mat_VarCreateStruct("C", 2, one, names.data(), static_cast<unsigned>(names.size()));
+  for (const auto& [name, dims] : fields) {
+    std::vector<double> data(dims[0] * dims[1]);
+    for (std::size_t i = 0; i < data.size(); ++i) data[i] = 0.1 * static_cast<double>(i);
+    std::size_t d[2] = {dims[0], dims[1]};
+    Mat_VarSetStructFieldByName(c, name.c_str(), 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, d, data.data(), 0));
+  }
+  Mat_VarWrite(mat, c, MAT_COMPRESSION_NONE);
+  Mat_VarFree(c);
+  Mat_Close(mat);
+}
+
+TEST_F(MatFiles, MalformedFilesGiveClearErrors) {
+  const auto error_of = [&](const std::string& file) {
+    try {
+      read_table(file);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const std::string missing = path("missing.mat");
+  write_raw(missing, {{"wMeasured", {5, 1}}, {"wTarget", {1, 2}}, {"p", {5, 2}}});
+  EXPECT_NE(error_of(missing).find("no field 'phi'"), std::string::npos) << error_of(missing);
+
+  const std::string shape = path("shape.mat");
+  write_raw(shape, {{"wMeasured", {5, 1}}, {"wTarget", {1, 2}}, {"p", {5, 3}}, {"phi", {5, 2}}});
+  EXPECT_NE(error_of(shape).find("'C.p' must be 5 x 2"), std::string::npos) << error_of(shape);
+
+  const std::string plain = path("plain.mat");
+  write_raw(plain, {}, false);
+  EXPECT_NE(error_of(plain).find("not a struct"), std::string::npos) << error_of(plain);
+
+  const std::string junk = path("junk.mat");
+  std::ofstream(junk) << "not a mat file";
+  EXPECT_NE(error_of(junk).find("junk.mat"), std::string::npos);
+}
+
+TEST(CHeader, CompilesAndReproducesTheLibraryInterpolation) {
+  const ControllerTable t({0.0, 0.4, 1.1, 2.5}, {12.0, 6.5, 0.25, 0.0}, {0.45, 0.2, 0.31, 0.4});
+  const auto dir = std::filesystem::temp_directory_path() / ("ipwalk-header-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  write_text((dir / "ctrl.h").string(), table_to_c_header(t, "ctrl", "test table"));
+  // A C99 program that prints the header's interpolation at many speeds.
+  std::ofstream((dir / "main.c").string()) << R"(#include <stdio.h>
+#include "ctrl.h"
+int main(void) {
+  int i;
+  for (i = 0; i <= 400; ++i) {
+    double w = -0.5 + 3.5 * i / 400.0, p, phi;
+    ctrl_control(w, &p, &phi);
+    printf("%.17g %.17g %.17g\n", w, p, phi);
+  }
+  return 0;
+}
+)";
+  const std::string exe = (dir / "main").string();
+  const std::string compile = std::string(IPWALK_C_COMPILER) + " -std=c99 -Wall -Werror -pedantic -o " + exe + " " +
+                              (dir / "main.c").string();
+  ASSERT_EQ(std::system(compile.c_str()), 0) << compile;
+  FILE* pipe = popen(exe.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  double w, p, phi;
+  int lines = 0;
+  while (std::fscanf(pipe, "%lf %lf %lf", &w, &p, &phi) == 3) {
+    const Control<double> u = t.at(w);
+    EXPECT_EQ(p, u.push_off) << "at " << w;
+    EXPECT_EQ(phi, u.step_angle) << "at " << w;
+    ++lines;
+  }
+  pclose(pipe);
+  EXPECT_EQ(lines, 401);
+}
+
+}  // namespace
+}  // namespace ipwalk

@@ -1,0 +1,118 @@
+#include "ipwalk/table.hpp"
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include <ceres/jet.h>
+#include <gtest/gtest.h>
+
+#include "ipwalk/io.hpp"
+
+namespace ipwalk {
+namespace {
+
+ControllerTable three_nodes() { return ControllerTable({0.0, 1.0, 2.0}, {10.0, 4.0, 0.0}, {0.40, 0.20, 0.30}); }
+
+TEST(ControllerTable, InterpolatesLinearlyAndClampsOutside) {
+  const ControllerTable t = three_nodes();
+  EXPECT_DOUBLE_EQ(t.at(0.5).push_off, 7.0);
+  EXPECT_DOUBLE_EQ(t.at(0.5).step_angle, 0.30);
+  EXPECT_DOUBLE_EQ(t.at(1.75).push_off, 1.0);
+  EXPECT_DOUBLE_EQ(t.at(1.0).push_off, 4.0);
+  EXPECT_DOUBLE_EQ(t.at(-0.3).push_off, 10.0);  // clamped below
+  EXPECT_DOUBLE_EQ(t.at(-0.3).step_angle, 0.40);
+  EXPECT_DOUBLE_EQ(t.at(7.0).push_off, 0.0);  // clamped above
+  EXPECT_DOUBLE_EQ(t.at(7.0).step_angle, 0.30);
+}
+
+TEST(ControllerTable, JetInterpolationCarriesTheSlope) {
+  using J = ceres::Jet<double, 1>;
+  const ControllerTable t = three_nodes();
+  const Control<J> u = t.at(J(1.5, 0));
+  EXPECT_DOUBLE_EQ(u.push_off.a, 2.0);
+  EXPECT_DOUBLE_EQ(u.push_off.v[0], -4.0);
+  EXPECT_DOUBLE_EQ(u.step_angle.v[0], 0.1);
+  EXPECT_DOUBLE_EQ(t.at(J(3.0, 0)).push_off.v[0], 0.0);
+}
+
+TEST(ControllerTable, HullContainsEveryInterpolatedValue) {
+  const ControllerTable t = three_nodes();
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> x(-0.5, 2.5), w(0.0, 1.5);
+  for (int i = 0; i < 20000; ++i) {
+    const double lo = x(rng), hi = lo + w(rng);
+    const ControlHull h = t.hull(lo, hi);
+    for (int k = 0; k <= 16; ++k) {
+      const double y = lo + (hi - lo) * k / 16;
+      const Control<double> u = t.at(y);
+      ASSERT_TRUE(boost::numeric::in(u.push_off, h.push_off)) << lo << " " << hi << " " << y;
+      ASSERT_TRUE(boost::numeric::in(u.step_angle, h.step_angle)) << lo << " " << hi << " " << y;
+    }
+  }
+  // Tight: over [0.5, 1.5] the push-off spans exactly [2, 7] (plus a few ulps).
+  const ControlHull h = t.hull(0.5, 1.5);
+  EXPECT_NEAR(h.push_off.lower(), 2.0, 1e-12);
+  EXPECT_NEAR(h.push_off.upper(), 7.0, 1e-12);
+  EXPECT_NEAR(h.step_angle.lower(), 0.20, 1e-12);  // the node inside
+}
+
+TEST(ControllerTable, RejectsBadTables) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(ControllerTable({0.0}, {1.0}, {0.2}), InputError);
+  EXPECT_THROW(ControllerTable({0.0, 1.0}, {1.0}, {0.2, 0.2}), InputError);
+  EXPECT_THROW(ControllerTable({0.0, 1.0, 0.5}, {1.0, 1.0, 1.0}, {0.2, 0.2, 0.2}), InputError);
+  EXPECT_THROW(ControllerTable({0.0, 1.0, 1.0}, {1.0, 1.0, 1.0}, {0.2, 0.2, 0.2}), InputError);
+  EXPECT_THROW(ControllerTable({0.0, 1.0}, {nan, 1.0}, {0.2, 0.2}), InputError);
+  EXPECT_THROW(ControllerTable({0.0, std::numeric_limits<double>::infinity()}, {1.0, 1.0}, {0.2, 0.2}), InputError);
+  try {
+    ControllerTable({0.0, 1.0, 0.5}, {1.0, 1.0, 1.0}, {0.2, 0.2, 0.2}, "my.csv");
+    FAIL() << "accepted decreasing speeds";
+  } catch (const InputError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("my.csv"), std::string::npos) << what;
+    EXPECT_NE(what.find("row 3"), std::string::npos) << what;
+    EXPECT_NE(what.find("omega"), std::string::npos) << what;
+    EXPECT_NE(what.find("0.5"), std::string::npos) << what;
+  }
+}
+
+TEST(ControllerTable, ChecksActuatorLimits) {
+  Limits limits;
+  limits.push_off_max = 12.0;
+  limits.step_angle_max = 0.5;
+  EXPECT_NO_THROW(three_nodes().check_limits(limits));
+  EXPECT_THROW(ControllerTable({0.0, 1.0}, {13.0, 1.0}, {0.2, 0.2}).check_limits(limits), InputError);
+  EXPECT_THROW(ControllerTable({0.0, 1.0}, {-0.1, 1.0}, {0.2, 0.2}).check_limits(limits), InputError);
+  EXPECT_THROW(ControllerTable({0.0, 1.0}, {1.0, 1.0}, {0.2, 0.6}).check_limits(limits), InputError);
+}
+
+TEST(TableFormats, CsvAndJsonRoundTripExactly) {
+  const ControllerTable t({0.0, 0.1 + 0.2, 1.0 / 3.0}, {0.1, 12.164766188036664, 0.0}, {0.3, 1e-17, 0.5235987755982988});
+  const ControllerTable from_csv = table_from_csv(table_to_csv(t), "mem.csv");
+  const ControllerTable from_json = table_from_json(table_to_json(t), "mem.json");
+  for (const ControllerTable* u : {&from_csv, &from_json}) {
+    EXPECT_EQ(u->speeds(), t.speeds());
+    EXPECT_EQ(u->push_off(), t.push_off());
+    EXPECT_EQ(u->step_angle(), t.step_angle());
+  }
+}
+
+TEST(TableFormats, CsvErrorsNameLineAndColumn) {
+  const auto message = [](const std::string& text) {
+    try {
+      table_from_csv(text, "bad.csv");
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message("speed,p,phi\n0,1,0.2\n").find("header"), std::string::npos);
+  EXPECT_NE(message("omega,p,phi\n0,1,0.2\n1,x,0.3\n").find("line 3, column 'p'"), std::string::npos);
+  EXPECT_NE(message("omega,p,phi\n0,1\n").find("expected 3 columns"), std::string::npos);
+  EXPECT_NE(message("omega,p,phi\n0,1,0.2\n1,nan,0.2\n").find("not finite"), std::string::npos);
+  EXPECT_NE(message("").find("bad.csv"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace ipwalk

@@ -1,0 +1,153 @@
+#include "ipwalk/verify.hpp"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "fixtures.hpp"
+#include "ipwalk/simulate.hpp"
+
+namespace ipwalk {
+namespace {
+
+using testing::conservative_config;
+using testing::constant_table;
+using testing::deadbeat_table;
+using testing::paper_config;
+
+VerifyOptions quick(int cells) {
+  VerifyOptions o;
+  o.cells = cells;
+  return o;
+}
+
+/// Independent replay: recompute the step from the reported values alone and
+/// check that they are inside D around the table's own commands.
+void expect_real_counterexample(const Config& c, const ControllerTable& table, const Counterexample& x) {
+  const Disturbance& d = c.disturbance;
+  const Control<double> u = table.at(x.speed_measured);
+  EXPECT_GE(x.speed, 0.0);
+  EXPECT_LE(std::abs(x.speed_measured - x.speed), d.speed * (1 + 1e-12));
+  EXPECT_LE(std::abs(x.push_off - u.push_off), d.push_off * (1 + 1e-12));
+  EXPECT_LE(std::abs(x.step_angle - u.step_angle), d.step_angle * (1 + 1e-12));
+  EXPECT_LE(std::abs(x.leg_length - c.walker.leg_length), d.leg_length * (1 + 1e-12));
+  const Step<double> s = step(x.speed, x.push_off, x.step_angle, x.leg_length, c.walker);
+  EXPECT_LE(s.margins[static_cast<std::size_t>(x.mode)], 0.0) << to_string(x.mode);
+  EXPECT_TRUE(replay_fails(c, table, x));
+}
+
+TEST(Verify, ConstantControlIsRefutedWithReplayableCounterexamples) {
+  const Config c = paper_config();
+  const ControllerTable table = constant_table(c, 6.0, 0.3);
+  const VerifyReport r = verify(c, table, c.targets[1], quick(200));
+  EXPECT_FALSE(r.certified);
+  EXPECT_GT(r.fails_fraction, 0.1);
+  ASSERT_FALSE(r.counterexamples.empty());
+  for (const Counterexample& x : r.counterexamples) expect_real_counterexample(c, table, x);
+  std::size_t failing_cells = 0;
+  for (const CellResult& cell : r.cells) failing_cells += cell.status == CellStatus::fails;
+  EXPECT_EQ(failing_cells, r.counterexamples.size());
+}
+
+TEST(Verify, ConservativeSetupIsCertified) {
+  const Config c = conservative_config();
+  const double target = c.targets[1];
+  const ControllerTable table = deadbeat_table(c, target, 0.25, 40);
+  // Dense sampling first: the table is safe with margin.
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0), speed(0.0, c.limits.speed_max);
+  double least = 1e9;
+  for (int i = 0; i < 200000; ++i) {
+    const DisturbanceSample<double> d{c.disturbance.leg_length * unit(rng), c.disturbance.push_off * unit(rng),
+                                      c.disturbance.step_angle * unit(rng), c.disturbance.speed * unit(rng)};
+    const double w = speed(rng);
+    const Step<double> s = closed_loop_step(table, c.walker, w + 0.0, d);
+    for (double m : s.margins) least = std::min(least, m);
+  }
+  ASSERT_GT(least, 0.05) << "fixture is not safe with margin";
+
+  const VerifyReport r = verify(c, table, target, quick(1000));
+  EXPECT_TRUE(r.certified);
+  EXPECT_DOUBLE_EQ(r.safe_fraction, 1.0);
+  EXPECT_TRUE(r.counterexamples.empty());
+  ASSERT_TRUE(r.goal_set.has_value());
+  EXPECT_LE((*r.goal_set)[0], target);
+  EXPECT_GE((*r.goal_set)[1], target);
+  EXPECT_LT((*r.goal_set)[1] - (*r.goal_set)[0], 0.2);
+  ASSERT_TRUE(r.max_steps_to_goal.has_value());
+  EXPECT_GE(*r.max_steps_to_goal, 1);
+  ASSERT_EQ(r.viable_set.size(), 1u);
+  EXPECT_EQ(r.viable_set[0][0], 0.0);
+  EXPECT_EQ(r.viable_set[0][1], c.limits.speed_max);
+}
+
+// Soundness of the cell enclosures: random true speeds in a cell and random
+// disturbances in D never leave the next-speed enclosure, and never fall in
+// a cell proved fall-free.
+TEST(Verify, CellEnclosuresContainSampledClosedLoopSteps) {
+  const Config c = paper_config();
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  const std::vector<ControllerTable> tables = {constant_table(c, 6.0, 0.3), deadbeat_table(c, c.targets[0], 0.3, 25),
+                                               deadbeat_table(c, c.targets[2], 0.35, 50)};
+  long long checked = 0;
+  for (const ControllerTable& table : tables) {
+    for (int k = 0; k < 150; ++k) {
+      const double width = c.limits.speed_max / 1000.0 * (1 + 20 * unit(rng));
+      const double lo = (c.limits.speed_max - width) * unit(rng), hi = lo + width;
+      const CellEnclosure e = enclose_cell(c, table, lo, hi);
+      for (int s = 0; s < 400; ++s) {
+        const double w = lo + (hi - lo) * unit(rng);
+        const auto sym = [&](double h) { return h * (2 * unit(rng) - 1); };
+        const Disturbance& d = c.disturbance;
+        const Step<double> st = closed_loop_step(
+            table, c.walker, w, DisturbanceSample<double>{sym(d.leg_length), sym(d.push_off), sym(d.step_angle), sym(d.speed)});
+        const bool falls = first_failure(st).has_value();
+        if (e.fall_free) {
+          ASSERT_FALSE(falls) << "cell [" << lo << ", " << hi << "]";
+        }
+        if (!falls) {
+          ASSERT_GE(st.speed_next, e.next_lo);
+          ASSERT_LE(st.speed_next, e.next_hi);
+          ++checked;
+        }
+      }
+    }
+  }
+  EXPECT_GT(checked, 50000);
+}
+
+TEST(Verify, ResultDoesNotDependOnThreadCount) {
+  const Config c = paper_config();
+  const ControllerTable table = constant_table(c, 6.0, 0.3);
+  VerifyOptions one = quick(150), two = quick(150);
+  one.threads = 1;
+  two.threads = 2;
+  nlohmann::json a = to_json(verify(c, table, c.targets[1], one));
+  nlohmann::json b = to_json(verify(c, table, c.targets[1], two));
+  a.erase("seconds");
+  b.erase("seconds");
+  EXPECT_EQ(a, b);
+}
+
+TEST(Verify, JsonHasTheDocumentedKeys) {
+  const Config c = conservative_config();
+  const nlohmann::json j = to_json(verify(c, deadbeat_table(c, c.targets[1], 0.25, 40), c.targets[1], quick(100)));
+  for (const char* key : {"certified", "target", "disturbance", "cells", "viable_set", "goal_set", "max_steps_to_goal",
+                          "counterexamples", "paper_check"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  for (const char* key : {"l", "p", "phi", "omega"}) EXPECT_TRUE(j["disturbance"].contains(key)) << key;
+  ASSERT_EQ(j["cells"].size(), 100u);
+  for (const char* key : {"lo", "hi", "status", "next"}) EXPECT_TRUE(j["cells"][0].contains(key)) << key;
+  EXPECT_EQ(j["cells"][0]["status"], "safe");
+}
+
+TEST(Verify, RejectsTargetsOutsideTheRange) {
+  const Config c = paper_config();
+  EXPECT_THROW(verify(c, constant_table(c, 6.0, 0.3), -0.1, quick(10)), InputError);
+  EXPECT_THROW(verify(c, constant_table(c, 6.0, 0.3), 9.0, quick(10)), InputError);
+}
+
+}  // namespace
+}  // namespace ipwalk
