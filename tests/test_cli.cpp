@@ -1,0 +1,109 @@
+// End-to-end checks of the ipwalk binary: exit codes and messages.
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace {
+
+struct CommandResult {
+  int code;
+  std::string output;  // stdout and stderr
+};
+
+CommandResult run(const std::string& args) {
+  const std::string command = std::string(IPWALK_CLI) + " " + args + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::fgets(buf.data(), buf.size(), pipe)) out += buf.data();
+  const int status = pclose(pipe);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+std::string src(const std::string& p) { return std::string(IPWALK_SOURCE_DIR) + "/" + p; }
+
+std::string temp(const std::string& name, const std::string& text) {
+  const auto dir = std::filesystem::temp_directory_path() / ("ipwalk-cli-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / name).string();
+  std::ofstream(path) << text;
+  return path;
+}
+
+TEST(Cli, VerifyRefutesTheConstantTableAndWritesJson) {
+  const std::string json = temp("verify.json", "");
+  const CommandResult r = run("verify " + src("grids/ranger-paper.yaml") + " " + src("grids/constant-p6-phi0.3.csv") +
+                    " --target 1.2787 --cells 200 --json " + json);
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("NOT CERTIFIED"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("counterexample"), std::string::npos) << r.output;
+  std::ifstream in(json);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["certified"], false);
+  EXPECT_FALSE(j["counterexamples"].empty());
+  EXPECT_EQ(j["cells"].size(), 200u);
+}
+
+TEST(Cli, SimulateReportsFallsByMode) {
+  const std::string json = temp("sim.json", "");
+  const CommandResult r = run("simulate " + src("grids/ranger-paper.yaml") + " " + src("grids/constant-p6-phi0.3.csv") +
+                    " --runs 100 --steps 200 --json " + json);
+  EXPECT_EQ(r.code, 0) << r.output;
+  std::ifstream in(json);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  for (const char* key : {"runs", "steps", "falls", "falls_by_mode", "final_speed", "seconds", "steps_per_second"})
+    EXPECT_TRUE(j.contains(key)) << key;
+  EXPECT_EQ(j["runs"], 100);
+  EXPECT_GT(j["falls_by_mode"]["heel_strike"].get<int>(), 0);
+}
+
+TEST(Cli, BadInputGivesAClearErrorAndExitCode2) {
+  std::ifstream in(src("grids/ranger-paper.yaml"));
+  std::string yaml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string bad_mass = temp("bad-mass.yaml", std::string(yaml).replace(yaml.find("mass: 9.91"), 10, "mass: -9.91"));
+  CommandResult r = run("simulate " + bad_mass + " " + src("grids/constant-p6-phi0.3.csv"));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("bad-mass.yaml"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("walker.mass"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("-9.91"), std::string::npos) << r.output;
+
+  const std::string broken = temp("broken.yaml", "walker: {mass: 1\n");
+  r = run("simulate " + broken + " " + src("grids/constant-p6-phi0.3.csv"));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("malformed YAML"), std::string::npos) << r.output;
+
+  const std::string decreasing = temp("decreasing.csv", "omega,p,phi\n0,1,0.2\n1,1,0.2\n0.5,1,0.2\n");
+  r = run("verify " + src("grids/ranger-paper.yaml") + " " + decreasing + " --target 1.0");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("decreasing.csv"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("row 3"), std::string::npos) << r.output;
+
+  const std::string nan_table = temp("nan.csv", "omega,p,phi\n0,nan,0.2\n1,1,0.2\n");
+  r = run("verify " + src("grids/ranger-paper.yaml") + " " + nan_table + " --target 1.0");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("not finite"), std::string::npos) << r.output;
+
+  const std::string too_big = temp("big.csv", "omega,p,phi\n0,20,0.2\n1,1,0.2\n");
+  r = run("simulate " + src("grids/ranger-paper.yaml") + " " + too_big);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("push_off_max"), std::string::npos) << r.output;
+
+  r = run("verify " + src("grids/ranger-paper.yaml") + " " + src("grids/constant-p6-phi0.3.csv") + " --target 7");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("--target"), std::string::npos) << r.output;
+
+  r = run("simulate /nonexistent.yaml " + src("grids/constant-p6-phi0.3.csv"));
+  EXPECT_NE(r.code, 0);
+  r = run("frobnicate");
+  EXPECT_NE(r.code, 0);
+}
+
+}  // namespace
