@@ -34,7 +34,8 @@ add_library(ipwalk_core
   src/design.cpp
 )
 target_include_directories(ipwalk_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_compile_options(ipwalk_core PRIVATE ${IPWALK_WARNINGS})
+# -fno-math-errno lets sqrt inline and repeated cos calls merge; it changes no value.
+target_compile_options(ipwalk_core PRIVATE ${IPWALK_WARNINGS} -fno-math-errno)
 target_link_libraries(ipwalk_core
   PUBLIC Eigen3::Eigen Ceres::ceres Boost::boost Threads::Threads
   PRIVATE yaml-cpp nlohmann_json::nlohmann_json PkgConfig::IPOPT PkgConfig::MATIO)

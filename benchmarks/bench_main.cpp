@@ -1,1 +1,101 @@
+// Speed of the pieces the issues set targets for. Run:
+//   build/benchmarks/ipwalk_bench --benchmark_min_time=1
 #include <benchmark/benchmark.h>
+
+#include <random>
+#include <string>
+
+#include "ipwalk/design.hpp"
+#include "ipwalk/engine.hpp"
+#include "ipwalk/interval.hpp"
+#include "ipwalk/io.hpp"
+#include "ipwalk/model.hpp"
+#include "ipwalk/simulate.hpp"
+#include "ipwalk/verify.hpp"
+
+namespace {
+
+using namespace ipwalk;
+
+const Config& paper() {
+  static const Config c = load_config(std::string(IPWALK_SOURCE_DIR) + "/grids/ranger-paper.yaml");
+  return c;
+}
+const Config& code() {
+  static const Config c = load_config(std::string(IPWALK_SOURCE_DIR) + "/grids/ranger-code.yaml");
+  return c;
+}
+
+/// A certified table for the medium target (designed once, reused).
+const ControllerTable& designed_table() {
+  static const ControllerTable t = design(paper(), {paper().targets[1]}).controllers.front().table;
+  return t;
+}
+
+void BM_StepDouble(benchmark::State& state) {
+  const Walker w = paper().walker;
+  double speed = 1.1, push = 5.0, angle = 0.3;
+  for (auto _ : state) {
+    const Step<double> s = step(speed, push, angle, w.leg_length, w);
+    benchmark::DoNotOptimize(s);
+    speed = 1.1 + 1e-9 * s.speed_next;  // keep a dependency so the call is not hoisted
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_StepDouble);
+
+void BM_StepInterval(benchmark::State& state) {
+  const Walker w = paper().walker;
+  const Interval speed(1.0, 1.1), push(4.5, 5.5), angle(0.28, 0.32), leg(0.912, 1.008);
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(step(speed, push, angle, leg, w));
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_StepInterval);
+
+void BM_EncloseStep(benchmark::State& state) {
+  const Walker w = paper().walker;
+  const StepBox box{Interval(1.0, 1.1), Interval(4.5, 5.5), Interval(0.28, 0.32), Interval(0.912, 1.008)};
+  for (auto _ : state) benchmark::DoNotOptimize(enclose_step(box, w));
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_EncloseStep);
+
+/// The paper's Monte Carlo test: 10^3 runs x 10^3 steps; items = closed-loop steps.
+void BM_Simulate(benchmark::State& state) {
+  const ControllerTable& table = designed_table();
+  const SimulateOptions options{1000, 1000, 1, static_cast<int>(state.range(0))};
+  long long steps = 0;
+  for (auto _ : state) {
+    const SimulationReport r = simulate(paper(), table, options);
+    steps += r.steps;
+    benchmark::DoNotOptimize(r);
+  }
+  state.SetItemsProcessed(steps);
+}
+BENCHMARK(BM_Simulate)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_VerifyTable(benchmark::State& state) {
+  const ControllerTable& table = designed_table();
+  for (auto _ : state) benchmark::DoNotOptimize(verify(paper(), table, paper().targets[1]));
+}
+BENCHMARK(BM_VerifyTable)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_EngineTransitions(benchmark::State& state) {
+  const Config& c = paper();
+  for (auto _ : state) {
+    const WalkerModel model(c, static_cast<int>(state.range(0)), c.engine.push_off_steps, c.engine.step_angle_steps);
+    benchmark::DoNotOptimize(compute_transitions(model));
+  }
+}
+BENCHMARK(BM_EngineTransitions)->Arg(128)->Arg(512)->Arg(2048)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+
+/// Designing and certifying the paper's three controllers, end to end.
+void BM_DesignThree(benchmark::State& state) {
+  const Config& c = state.range(0) == 0 ? paper() : code();
+  for (auto _ : state) benchmark::DoNotOptimize(design(c, {}));
+}
+BENCHMARK(BM_DesignThree)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+
+}  // namespace

@@ -102,6 +102,10 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
   VerifyOptions verify_options = options.verify;
   verify_options.threads = options.threads;
   if (verify_options.cells <= 0) verify_options.cells = config.verify_cells;
+  // Intermediate rounds only need the proof; the counterexample search runs
+  // once, on the table that leaves design() uncertified, if any.
+  VerifyOptions round_options = verify_options;
+  round_options.search = false;
 
   DesignReport report;
   say("engine: transitions for " + std::to_string(config.engine.speed_cells) + " speed cells x " +
@@ -128,7 +132,7 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
         });
       }
       ControllerTable table = make_table(nodes, controls);
-      VerifyReport cert = verify(config, table, target, verify_options);
+      VerifyReport cert = verify(config, table, target, round_options);
       if (!cert.certified && options.refine) {
         // Fall back, per node, to the engine's control where trouble lies.
         const auto windows = trouble_windows(cert, config.disturbance.speed);
@@ -142,7 +146,7 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
         }
         if (changed) {
           table = make_table(nodes, controls);
-          cert = verify(config, table, target, verify_options);
+          cert = verify(config, table, target, round_options);
         }
       }
       DesignedController candidate{controller_name(config, target), target, table, cert, points, 0, 0, "", 0.0};
@@ -170,7 +174,10 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
       std::sort(nodes.begin(), nodes.end());
     }
     DesignedController result = *best;
-    if (!result.certificate.certified) result.note = "not certified: " + why_not(result.certificate);
+    if (!result.certificate.certified) {
+      result.certificate = verify(config, result.table, target, verify_options);  // with counterexamples
+      result.note = "not certified: " + why_not(result.certificate);
+    }
     result.seconds = since(target_start);
     report.controllers.push_back(std::move(result));
   }

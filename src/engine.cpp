@@ -95,8 +95,10 @@ std::vector<bool> viable_cells(const TransitionTable& t) {
   return viable;
 }
 
-std::optional<CellSpan> smallest_invariant_span(const TransitionTable& t, int target_cell) {
+std::optional<CellSpan> smallest_invariant_span(const TransitionTable& t, double target) {
   const int n = t.cells();
+  if (!(target >= t.grid().domain_lo() && target <= t.grid().domain_hi())) return std::nullopt;
+  const int target_cell = t.grid().cell_of(target);
   constexpr int kNone = std::numeric_limits<int>::max();
   // reach[c][i]: the least `last` over controls of cell c whose next cells start at >= i.
   std::vector<std::vector<int>> reach(static_cast<std::size_t>(n), std::vector<int>(static_cast<std::size_t>(n) + 1, kNone));
@@ -109,7 +111,7 @@ std::optional<CellSpan> smallest_invariant_span(const TransitionTable& t, int ta
     for (int i = n - 1; i >= 0; --i) r[static_cast<std::size_t>(i)] = std::min(r[static_cast<std::size_t>(i)], r[static_cast<std::size_t>(i) + 1]);
   }
   std::optional<CellSpan> best;
-  double best_width = std::numeric_limits<double>::infinity();
+  double best_radius = std::numeric_limits<double>::infinity(), best_width = best_radius;
   for (int first = target_cell; first >= 0; --first) {
     // Least `last` for this `first`: grow until every cell's best control fits.
     int last = target_cell;
@@ -129,8 +131,10 @@ std::optional<CellSpan> smallest_invariant_span(const TransitionTable& t, int ta
       }
     }
     if (!feasible) continue;
-    const double width = t.grid().hi(last) - t.grid().lo(first);
-    if (width < best_width) {
+    const double lo = t.grid().lo(first), hi = t.grid().hi(last);
+    const double radius = std::max(target - lo, hi - target), width = hi - lo;
+    if (radius < best_radius || (radius == best_radius && width < best_width)) {
+      best_radius = radius;
       best_width = width;
       best = CellSpan{first, last};
     }
@@ -335,7 +339,7 @@ EngineDesign extract_controller(const WalkerModel& model, const TransitionTable&
   design.node_speeds = node_speeds;
   design.viable = viable_cells(t);
   const CellGrid& grid = t.grid();
-  design.goal = smallest_invariant_span(t, grid.cell_of(target));
+  design.goal = smallest_invariant_span(t, target);
   std::vector<bool> goal(static_cast<std::size_t>(t.cells()), false);
   if (design.goal) {
     for (int c = design.goal->first; c <= design.goal->second; ++c) goal[static_cast<std::size_t>(c)] = true;
@@ -403,20 +407,23 @@ EngineDesign extract_controller(const WalkerModel& model, const TransitionTable&
     return std::abs(x.push_off - y.push_off) / limits.push_off_max +
            std::abs(x.step_angle - y.step_angle) / limits.step_angle_max;
   };
-  // A blend of two node controls that certainly breaks eq. 5 at the worst
+  // A blend of two node controls that comes near breaking eq. 5 at the worst
   // corner of D (slowest true speed, most push-off, least step angle,
-  // shortest leg: the margin is monotone in each) is heavily penalised.
+  // shortest leg: the margin is monotone in each) is heavily penalised: the
+  // verifier could not prove it, or it would fall. The required margin is a
+  // quarter of the push-off error.
   const Disturbance& d = model.config().disturbance;
   const Walker& walker = model.config().walker;
+  const double heel_margin = 0.25 * d.push_off;
   const auto blend_breaks_heel_strike = [&](std::size_t k, int a, int b) {
     const Control<double> x = model.control(a), y = model.control(b);
-    for (double s : {0.25, 0.5, 0.75}) {
+    for (double s : {0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875}) {
       const double measured = node_speeds[k - 1] + s * (node_speeds[k] - node_speeds[k - 1]);
       const double speed = std::max(0.0, measured - d.speed);
       const double push = x.push_off + s * (y.push_off - x.push_off) + d.push_off;
       const double angle = x.step_angle + s * (y.step_angle - x.step_angle) - d.step_angle;
       const StepGeometry<double> g = step_geometry(angle, walker.leg_length - d.leg_length, walker);
-      if (!(heel_strike_margin(swing_down(speed, g), push, g) > 0.0)) return true;
+      if (!(heel_strike_margin(swing_down(speed, g), push, g) > heel_margin)) return true;
     }
     return false;
   };

@@ -18,12 +18,4 @@ std::optional<FailureMode> failure_mode_from_string(std::string_view name) {
   return std::nullopt;
 }
 
-std::optional<FailureMode> first_failure(const Step<double>& s) {
-  for (FailureMode mode : kFailureModes) {
-    // `!(m > 0)` also catches NaN margins.
-    if (!(s.margins[static_cast<std::size_t>(mode)] > 0.0)) return mode;
-  }
-  return std::nullopt;
-}
-
 }  // namespace ipwalk

@@ -23,6 +23,16 @@ double symmetric(std::mt19937_64& rng, double half_width) {
   return half_width * (2.0 * unit - 1.0);
 }
 
+/// Three uniform draws on [-1, 1) from one 64-bit word, 21 bits each (a grid
+/// of 2^21 levels per error: finer than any effect a step could show, and a
+/// third of the generator's cost in the simulator's hot loop).
+std::array<double, 3> three_symmetric(std::mt19937_64& rng) {
+  const std::uint64_t bits = rng();
+  constexpr std::uint64_t kMask = (1ULL << 21) - 1;
+  const auto unit = [&](int shift) { return static_cast<double>((bits >> shift) & kMask) * 0x1.0p-20 - 1.0; };
+  return {unit(0), unit(21), unit(42)};
+}
+
 RunResult run_once(const Config& config, const ControllerTable& table, int steps, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
   const Disturbance& box = config.disturbance;
@@ -31,9 +41,10 @@ RunResult run_once(const Config& config, const ControllerTable& table, int steps
   DisturbanceSample<double> d{symmetric(rng, box.leg_length), 0.0, 0.0, 0.0};  // dl once per run
   RunResult r;
   for (int k = 0; k < steps; ++k) {
-    d.push_off = symmetric(rng, box.push_off);
-    d.step_angle = symmetric(rng, box.step_angle);
-    d.speed = symmetric(rng, box.speed);
+    const std::array<double, 3> u = three_symmetric(rng);
+    d.push_off = box.push_off * u[0];
+    d.step_angle = box.step_angle * u[1];
+    d.speed = box.speed * u[2];
     const Step<double> s = closed_loop_step(table, config.walker, speed, d);
     ++r.steps;
     if (const auto mode = first_failure(s)) {

@@ -17,6 +17,14 @@ std::string row_value(const char* column, std::size_t row, double value) {
   return out.str();
 }
 
+bool evenly_spaced(const std::vector<double>& speeds) {
+  const double spacing = (speeds.back() - speeds.front()) / static_cast<double>(speeds.size() - 1);
+  for (std::size_t k = 0; k < speeds.size(); ++k) {
+    if (std::abs(speeds[k] - (speeds.front() + spacing * static_cast<double>(k))) > 1e-9 * spacing) return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 ControllerTable::ControllerTable(std::vector<double> speeds, std::vector<double> push_off,
@@ -39,6 +47,8 @@ ControllerTable::ControllerTable(std::vector<double> speeds, std::vector<double>
                        " is not greater than the previous speed (speeds must strictly increase)");
     }
   }
+  uniform_ = evenly_spaced(speeds_);
+  inverse_spacing_ = static_cast<double>(speeds_.size() - 1) / (speeds_.back() - speeds_.front());
 }
 
 void ControllerTable::check_limits(const Limits& limits, const std::string& source) const {

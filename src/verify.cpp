@@ -237,8 +237,10 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
     if (e.fall_free) {
       cell.status = CellStatus::safe;
     } else {
-      counterexamples[i] =
-          find_counterexample(config, table, cell.lo, cell.hi, detail::stream_seed(options.seed, i), options.samples);
+      if (options.search) {
+        counterexamples[i] =
+            find_counterexample(config, table, cell.lo, cell.hi, detail::stream_seed(options.seed, i), options.samples);
+      }
       cell.status = counterexamples[i] ? CellStatus::fails : CellStatus::unknown;
     }
     loop.set(c, 0, CellTransition{e.fall_free, e.next_lo, e.next_hi});
@@ -254,7 +256,7 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   report.viable_set = runs_of(grid, viable);
   report.goal_set.reset();
   std::vector<bool> goal(n, false);
-  if (const auto span = smallest_invariant_span(loop, grid.cell_of(target))) {
+  if (const auto span = smallest_invariant_span(loop, target)) {
     report.goal_set = Range{grid.lo(span->first), grid.hi(span->second)};
     for (int c = span->first; c <= span->second; ++c) goal[static_cast<std::size_t>(c)] = true;
   }

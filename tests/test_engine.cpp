@@ -51,7 +51,7 @@ TEST(SetIteration, ViableGoalAndValueOnAHandMadeSystem) {
                                          {{-1, -1}, {-1, -1}}});
   const std::vector<bool> viable = viable_cells(t);
   EXPECT_EQ(viable, (std::vector<bool>{true, true, true, true, false}));
-  const auto goal = smallest_invariant_span(t, 2);
+  const auto goal = smallest_invariant_span(t, 2.5);
   ASSERT_TRUE(goal.has_value());
   EXPECT_EQ(*goal, std::make_pair(2, 2));
   const std::vector<int> steps = min_step_value(t, {false, false, true, false, false});
@@ -65,10 +65,10 @@ TEST(SetIteration, SmallestInvariantSpanGrowsToHoldEveryCell) {
   // Cell 1 can only go to 2, cell 2 only to 1: the smallest invariant
   // interval around cell 1 is [1, 2].
   const TransitionTable t = table_of(4, {{{0, 0}}, {{2, 2}}, {{1, 1}}, {{3, 3}}});
-  EXPECT_EQ(smallest_invariant_span(t, 1), std::make_pair(1, 2));
-  EXPECT_EQ(smallest_invariant_span(t, 3), std::make_pair(3, 3));
+  EXPECT_EQ(smallest_invariant_span(t, 1.5), std::make_pair(1, 2));
+  EXPECT_EQ(smallest_invariant_span(t, 3.5), std::make_pair(3, 3));
   const TransitionTable escape = table_of(3, {{{-1, -1}}, {{0, 0}}, {{2, 2}}});
-  EXPECT_FALSE(smallest_invariant_span(escape, 1).has_value());
+  EXPECT_FALSE(smallest_invariant_span(escape, 1.5).has_value());
 }
 
 // ------------------------------------- second model: linear inverted pendulum

@@ -97,9 +97,14 @@ std::vector<bool> viable_cells(const TransitionTable& table);
 /// Cell interval [first, last].
 using CellSpan = std::pair<int, int>;
 
-/// The narrowest interval of cells holding `target_cell` that some choice of
-/// control per cell maps into itself; nullopt if none exists.
-std::optional<CellSpan> smallest_invariant_span(const TransitionTable& table, int target_cell);
+/// The smallest interval of cells holding the target that some choice of
+/// control per cell maps into itself; nullopt if none exists. "Smallest" is
+/// the least radius max(target - lo, hi - target), then the least width: of
+/// two equally narrow invariant sets, the one centred on the target is the
+/// goal a controller should hold. (With one control per cell, as in the
+/// verifier, the invariant interval containing the target that lies inside
+/// all others is unique, and this is it.)
+std::optional<CellSpan> smallest_invariant_span(const TransitionTable& table, double target);
 
 /// Robust minimum step counts: steps[i] = 0 on goal cells, k where the best
 /// control guarantees arrival in the goal within k steps, -1 where no control

@@ -106,11 +106,12 @@ StepGeometry<T> step_geometry(const T& step_angle, const T& leg_length, const Wa
   // (ceres::Jet over intervals) work too.
   const T one(1.0), two(2.0);
   const T gravity_over_leg = T(walker.gravity) / leg_length;
-  const T drop = two * gravity_over_leg * (one - cos(step_angle));
+  const T cos_angle = cos(step_angle);
+  const T drop = two * gravity_over_leg * (one - cos_angle);
   return StepGeometry<T>{drop,
                          cos(two * step_angle),
                          sin(two * step_angle),
-                         sqrt(gravity_over_leg * cos(step_angle)),
+                         sqrt(gravity_over_leg * cos_angle),
                          T(walker.mass) * leg_length,
                          sqrt(drop)};
 }
@@ -170,7 +171,13 @@ Step<T> step(const T& speed, const T& push_off, const T& step_angle, const T& le
 }
 
 /// The first failing mode of a double-precision step, if any.
-std::optional<FailureMode> first_failure(const Step<double>& s);
+inline std::optional<FailureMode> first_failure(const Step<double>& s) {
+  for (FailureMode mode : kFailureModes) {
+    // `!(m > 0)` also catches NaN margins.
+    if (!(s.margins[static_cast<std::size_t>(mode)] > 0.0)) return mode;
+  }
+  return std::nullopt;
+}
 
 /// Sqrt(g / l) for the nominal leg: the speed unit of the paper's text.
 inline double speed_unit(const Walker& walker) { return std::sqrt(walker.gravity / walker.leg_length); }

@@ -50,6 +50,16 @@ class ControllerTable {
   /// Index k of the segment [speeds[k], speeds[k+1]] that holds `measured`
   /// (0 below the table, size()-2 above it).
   std::size_t segment(double measured) const {
+    const std::size_t last = speeds_.size() - 2;
+    if (uniform_) {
+      // Evenly spaced nodes (the paper's tables): guess the segment from the
+      // spacing, then correct it, so the answer equals the search below.
+      const double guess = (measured - speeds_.front()) * inverse_spacing_;
+      std::size_t k = guess <= 0.0 ? 0 : guess >= static_cast<double>(last) ? last : static_cast<std::size_t>(guess);
+      while (k < last && speeds_[k + 1] <= measured) ++k;
+      while (k > 0 && speeds_[k] > measured) --k;
+      return k;
+    }
     const auto it = std::upper_bound(speeds_.begin() + 1, speeds_.end() - 1, measured);
     return static_cast<std::size_t>(it - speeds_.begin()) - 1;
   }
@@ -76,6 +86,8 @@ class ControllerTable {
   std::vector<double> speeds_;
   std::vector<double> push_off_;
   std::vector<double> step_angle_;
+  bool uniform_ = false;          ///< nodes evenly spaced (to within 1e-9 of the spacing)
+  double inverse_spacing_ = 0.0;  ///< (size - 1) / (last speed - first speed)
 };
 
 }  // namespace ipwalk

@@ -24,6 +24,7 @@ struct VerifyOptions {
   int max_pieces = 64;          ///< most pieces per table segment inside one measured window
   int cell_bisections = 4;      ///< halvings of an undecided cell before giving up
   EnclosureOptions enclosure;   ///< tightness of each step enclosure
+  bool search = true;           ///< search unproved cells for counterexamples (else they stay "unknown")
   int samples = 256;            ///< random samples per unproved cell in the counterexample search
   std::uint64_t seed = 1;       ///< counterexample search; cell i uses stream i
   int threads = 0;              ///< 0 = all cores; the result does not depend on it
