@@ -1,6 +1,7 @@
 #include "ipwalk/engine.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -259,28 +260,67 @@ void WalkerModel::transitions(int cell, std::span<CellTransition> out) const {
   const double dw = d.speed;
   const double true_lo = std::max(0.0, OutwardRounding::down(grid_.lo(cell) - dw));
   const double true_hi = std::min(config_.limits.speed_max, OutwardRounding::up(grid_.hi(cell) + dw));
-  const Interval speed(true_lo, true_hi);
-  const Interval leg = Interval(config_.walker.leg_length) + Interval(-d.leg_length, d.leg_length);
   std::vector<Interval> push(push_off_.size());
   for (std::size_t i = 0; i < push_off_.size(); ++i) push[i] = Interval(push_off_[i]) + Interval(-d.push_off, d.push_off);
   std::vector<StepEnclosure> row(push_off_.size());
+  std::vector<bool> done(push_off_.size());
+  constexpr auto fb = static_cast<std::size_t>(FailureMode::fall_back);
+  constexpr auto hs = static_cast<std::size_t>(FailureMode::heel_strike);
+  constexpr auto fl = static_cast<std::size_t>(FailureMode::flight_late);
+  const int n = static_cast<int>(push_off_.size());
   for (std::size_t j = 0; j < step_angle_.size(); ++j) {
     std::fill(row.begin(), row.end(), StepEnclosure{});
     if (monotone_[j]) {
+      std::vector<PieceSwing> slow, fast;
       for (const auto& g : geometry_[j]) {
-        const PieceSwing slow = swing_down(true_lo, g), fast = swing_down(true_hi, g);
-        for (std::size_t i = 0; i < push.size(); ++i) {
-          if (!row[i].fall_free()) continue;  // already known not to be fall-free
-          row[i].merge(enclose_step_corners(slow, fast, push[i], g));
+        slow.push_back(swing_down(true_lo, g));
+        fast.push_back(swing_down(true_hi, g));
+      }
+      std::fill(done.begin(), done.end(), false);
+      const auto eval = [&](int i) -> const StepEnclosure& {
+        const auto k = static_cast<std::size_t>(i);
+        if (!done[k]) {
+          for (std::size_t piece = 0; piece < geometry_[j].size() && row[k].fall_free(); ++piece)
+            row[k].merge(enclose_step_corners(slow[piece], fast[piece], push[k], geometry_[j][piece]));
+          done[k] = true;
+        }
+        return row[k];
+      };
+      // The margins are monotone in push-off (fall_back rises, heel_strike
+      // and flight_late fall, flight_early does not depend on it), so the
+      // provably fall-free push-offs form a run: find its ends by bisection
+      // and evaluate only inside. (Rounding can make the computed bounds
+      // slightly non-monotone at the ends; the engine may then miss a
+      // borderline control, never admit an unproved one.)
+      int first = 0, last = n - 1;
+      {
+        int lo = 0, hi = n;  // first i whose fall_back margin is proved
+        while (lo < hi) {
+          const int mid = (lo + hi) / 2;
+          if (eval(mid).margin_lo[fb] > 0.0) hi = mid; else lo = mid + 1;
+        }
+        first = lo;
+        lo = first - 1;
+        hi = n - 1;  // last i whose heel_strike and flight_late margins are proved
+        while (lo < hi) {
+          const int mid = (lo + hi + 1) / 2;
+          const StepEnclosure& e = eval(mid);
+          if (e.margin_lo[hs] > 0.0 && e.margin_lo[fl] > 0.0) lo = mid; else hi = mid - 1;
+        }
+        last = lo;
+      }
+      for (int i = 0; i < n; ++i) {
+        if (i < first || i > last) {
+          row[static_cast<std::size_t>(i)] = StepEnclosure{};
+          row[static_cast<std::size_t>(i)].margin_lo.fill(0.0);  // not evaluated: not proved
+        } else {
+          eval(i);
         }
       }
     } else {
-      const StepBox base{speed, Interval(0.0), Interval(step_angle_[j]) + Interval(-d.step_angle, d.step_angle), leg};
-      for (std::size_t i = 0; i < push.size(); ++i) {
-        StepBox box = base;
-        box.push_off = push[i];
-        row[i] = enclose_step(box, config_.walker);
-      }
+      // The applied angle can reach 0 (or 45 deg): the heel strike can then
+      // pull, and no such control is offered (sound: it is only left out).
+      for (StepEnclosure& e : row) e.margin_lo.fill(0.0);
     }
     for (std::size_t i = 0; i < push.size(); ++i) {
       const StepEnclosure& e = row[i];
@@ -300,7 +340,36 @@ constexpr int kInfinite = std::numeric_limits<int>::max();
 
 /// The worst-case steps a control guarantees from every cell of `support`,
 /// or kInfinite.
-int support_value(const TransitionTable& t, const std::vector<int>& steps, const std::vector<bool>& goal,
+/// Range-maximum queries over the step counts in O(1) (a sparse table);
+/// unreachable cells (-1) count as infinite.
+class StepMaximum {
+ public:
+  explicit StepMaximum(const std::vector<int>& steps) {
+    std::vector<int> level(steps.size());
+    for (std::size_t i = 0; i < steps.size(); ++i) level[i] = steps[i] < 0 ? kInfinite : steps[i];
+    table_.push_back(std::move(level));
+    for (std::size_t width = 1; 2 * width <= steps.size(); width *= 2) {
+      const std::vector<int>& prev = table_.back();
+      std::vector<int> next(steps.size() - 2 * width + 1);
+      for (std::size_t i = 0; i < next.size(); ++i) next[i] = std::max(prev[i], prev[i + width]);
+      table_.push_back(std::move(next));
+    }
+  }
+  /// max over cells first..last.
+  int operator()(int first, int last) const {
+    const auto n = static_cast<unsigned>(last - first + 1);
+    const int k = static_cast<int>(std::bit_width(n)) - 1;
+    const auto& row = table_[static_cast<std::size_t>(k)];
+    return std::max(row[static_cast<std::size_t>(first)], row[static_cast<std::size_t>(last - (1 << k) + 1)]);
+  }
+
+ private:
+  std::vector<std::vector<int>> table_;
+};
+
+/// The worst-case steps a control guarantees from every cell of `support`,
+/// or kInfinite.
+int support_value(const TransitionTable& t, const StepMaximum& steps, const std::vector<bool>& goal,
                   std::optional<CellSpan> goal_span, CellSpan support, int u) {
   int worst = 0;
   for (int c = support.first; c <= support.second; ++c) {
@@ -309,12 +378,8 @@ int support_value(const TransitionTable& t, const std::vector<int>& steps, const
     if (goal[static_cast<std::size_t>(c)] && goal_span && e.first >= goal_span->first && e.last <= goal_span->second) {
       continue;  // stays in the goal: 0 steps
     }
-    int next = 0;
-    for (int n = e.first; n <= e.last; ++n) {
-      const int s = steps[static_cast<std::size_t>(n)];
-      if (s < 0) return kInfinite;
-      next = std::max(next, s);
-    }
+    const int next = steps(e.first, e.last);
+    if (next == kInfinite) return kInfinite;
     worst = std::max(worst, next + 1);
   }
   return worst;
@@ -345,6 +410,7 @@ EngineDesign extract_controller(const WalkerModel& model, const TransitionTable&
     for (int c = design.goal->first; c <= design.goal->second; ++c) goal[static_cast<std::size_t>(c)] = true;
   }
   design.steps = min_step_value(t, goal);
+  const StepMaximum step_maximum(design.steps);
 
   // Per node: the controls achieving the node's best value over its support
   // (the cells between its neighbours, whose controls the table blends with
@@ -371,7 +437,7 @@ EngineDesign extract_controller(const WalkerModel& model, const TransitionTable&
     for (const CellSpan& support : supports) {
       int best = kInfinite;
       for (int u = 0; u < controls; ++u) {
-        value[static_cast<std::size_t>(u)] = support_value(t, design.steps, goal, design.goal, support, u);
+        value[static_cast<std::size_t>(u)] = support_value(t, step_maximum, goal, design.goal, support, u);
         best = std::min(best, value[static_cast<std::size_t>(u)]);
       }
       if (best == kInfinite) continue;

@@ -101,11 +101,10 @@ StepEnclosure enclose_step_corners(const PieceSwing& slow, const PieceSwing& fas
   // both; heel_strike rises with speed and falls with push-off. So each bound
   // is attained at one of the four (speed, push-off) corners, and enclosing
   // each quantity over (phi, l) there encloses it over the box.
-  const DualInterval p_lo_over(point(push_off.lower())), p_hi_over(point(push_off.upper()));
   const Interval p_lo = point(push_off.lower()), p_hi = point(push_off.upper());
-  const Step<DualInterval> low_over = step_from_swing(slow.over, p_lo_over, piece.over);
+  const Step<DualInterval> low_over = step_from_swing(slow.over, p_lo, piece.over);
   const Step<Interval> low_center = step_from_swing(slow.center, p_lo, piece.center);
-  const Step<DualInterval> high_over = step_from_swing(fast.over, p_hi_over, piece.over);
+  const Step<DualInterval> high_over = step_from_swing(fast.over, p_hi, piece.over);
   const Step<Interval> high_center = step_from_swing(fast.center, p_hi, piece.center);
   const auto low = [&](std::size_t m) { return tight(low_center.margins[m], low_over.margins[m], piece); };
   const auto high = [&](std::size_t m) { return tight(high_center.margins[m], high_over.margins[m], piece); };
@@ -118,9 +117,9 @@ StepEnclosure enclose_step_corners(const PieceSwing& slow, const PieceSwing& fas
   e.margin_lo[fe] = high(fe).lower();
   e.margin_hi[fe] = low(fe).upper();
   e.margin_lo[hs] = tight(heel_strike_margin(slow.center, p_hi, piece.center),
-                          heel_strike_margin(slow.over, p_hi_over, piece.over), piece).lower();
+                          heel_strike_margin(slow.over, p_hi, piece.over), piece).lower();
   e.margin_hi[hs] = tight(heel_strike_margin(fast.center, p_lo, piece.center),
-                          heel_strike_margin(fast.over, p_lo_over, piece.over), piece).upper();
+                          heel_strike_margin(fast.over, p_lo, piece.over), piece).upper();
   e.margin_lo[fl] = high(fl).lower();
   e.margin_hi[fl] = low(fl).upper();
   e.margin_lo[fb] = low(fb).lower();

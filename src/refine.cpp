@@ -25,8 +25,8 @@ struct CornerResiduals {
             const double speed = std::max(0.0, measured + sw * d.speed);  // w0' = w0 + dw
             const T leg(config.walker.leg_length + sl * d.leg_length);
             const StepGeometry<T> g = step_geometry(T(control[1] + sa * d.step_angle), leg, config.walker);
-            const T minus = swing_down(T(speed), g);
-            const Step<T> s = step_from_swing(minus, control[0] + sp * d.push_off, g);
+            const Swing<T> swing = swing_down(T(speed), g);
+            const Step<T> s = step_from_swing(swing, control[0] + sp * d.push_off, g);
             // Where a corner would fall back, count it as w_next = 0 (the
             // radicand of eq. 3 kept off 0 so that its derivative stays finite).
             const T radicand = s.speed_plus * s.speed_plus - g.drop;

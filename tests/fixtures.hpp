@@ -36,7 +36,7 @@ inline ControllerTable deadbeat_table(const Config& c, double target, double ste
   const StepGeometry<double> g = step_geometry(step_angle, c.walker.leg_length, c.walker);
   for (int k = 0; k < nodes; ++k) {
     const double w = c.limits.speed_max * k / (nodes - 1);
-    const double minus = swing_down(w, g);
+    const double minus = swing_down(w, g).speed_minus;
     const double plus_needed = std::sqrt(target * target + g.drop);
     const double p = (plus_needed - minus * g.cos_twice) * g.mass_leg / g.sin_twice;
     const double heel_limit = g.mass_leg * minus * g.sin_twice / g.cos_twice;

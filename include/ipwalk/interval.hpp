@@ -178,8 +178,8 @@ AnglePiece prepare_piece(const Interval& step_angle, const Interval& leg_length,
 
 /// swing_down at one speed over a piece, in both forms.
 struct PieceSwing {
-  DualInterval over;
-  Interval center;
+  Swing<DualInterval> over;
+  Swing<Interval> center;
 };
 PieceSwing swing_down(double speed, const AnglePiece& piece);
 

@@ -95,6 +95,7 @@ struct StepGeometry {
   T flight_limit;      ///< sqrt((g/l) cos phi): speed at which the leg unloads
   T mass_leg;          ///< m l
   T fall_back_limit;   ///< sqrt(drop): least speed that reaches the next mid-stance
+  T push_gain;         ///< sin(2 phi) / (m l): speed gained per unit push-off (eq. 2)
 };
 
 template <typename T>
@@ -108,12 +109,15 @@ StepGeometry<T> step_geometry(const T& step_angle, const T& leg_length, const Wa
   const T gravity_over_leg = T(walker.gravity) / leg_length;
   const T cos_angle = cos(step_angle);
   const T drop = two * gravity_over_leg * (one - cos_angle);
+  const T sin_twice = sin(two * step_angle);
+  const T mass_leg = T(walker.mass) * leg_length;
   return StepGeometry<T>{drop,
                          cos(two * step_angle),
-                         sin(two * step_angle),
+                         sin_twice,
                          sqrt(gravity_over_leg * cos_angle),
-                         T(walker.mass) * leg_length,
-                         sqrt(drop)};
+                         mass_leg,
+                         sqrt(drop),
+                         sin_twice / mass_leg};
 }
 
 /// Result of one step from mid-stance to mid-stance. Margins are signed,
@@ -126,33 +130,44 @@ struct Step {
   std::array<T, kFailureModeCount> margins;  ///< indexed by FailureMode
 };
 
+/// The part of a step that does not depend on the push-off: computing it once
+/// lets the engine sweep push-off values cheaply.
+template <typename T>
+struct Swing {
+  T speed_minus;      ///< speed just before push-off (eq. 1)
+  T speed_unpowered;  ///< w- cos(2 phi): speed after heel-strike without push-off (eq. 2, first term)
+  T strike;           ///< m l w- sin(2 phi): how much push-off heel-strike allows (eq. 5, first term)
+};
+
 /// Swing-down from mid-stance to just before push-off (eq. 1).
 template <typename T>
-T swing_down(const T& speed, const StepGeometry<T>& geometry) {
+Swing<T> swing_down(const T& speed, const StepGeometry<T>& geometry) {
   using std::sqrt;
-  return sqrt(speed * speed + geometry.drop);
+  const T speed_minus = sqrt(speed * speed + geometry.drop);  // eq. 1
+  return {speed_minus, speed_minus * geometry.cos_twice, geometry.mass_leg * speed_minus * geometry.sin_twice};
 }
 
-/// Heel-strike margin: the collision impulse must push (eq. 5, as corrected in MODEL.md §1).
-template <typename T>
-T heel_strike_margin(const T& speed_minus, const T& push_off, const StepGeometry<T>& geometry) {
-  return geometry.mass_leg * speed_minus * geometry.sin_twice - push_off * geometry.cos_twice;
+/// Heel-strike margin: the collision impulse must push (eq. 5, as corrected
+/// in MODEL.md §1). The push-off may be of a plainer type P than T (a
+/// constant interval beside intervals with slopes), which saves work.
+template <typename T, typename P = T>
+T heel_strike_margin(const Swing<T>& swing, const P& push_off, const StepGeometry<T>& geometry) {
+  return swing.strike - push_off * geometry.cos_twice;  // eq. 5
 }
 
-/// The rest of the step from the speed just before push-off.
-template <typename T>
-Step<T> step_from_swing(const T& speed_minus, const T& push_off, const StepGeometry<T>& geometry) {
+/// The rest of the step from the swing-down.
+template <typename T, typename P = T>
+Step<T> step_from_swing(const Swing<T>& swing, const P& push_off, const StepGeometry<T>& geometry) {
   using std::sqrt;
-  const T speed_plus = speed_minus * geometry.cos_twice +
-                       push_off / geometry.mass_leg * geometry.sin_twice;  // eq. 2
-  const T speed_next = sqrt(speed_plus * speed_plus - geometry.drop);      // eq. 3
-  return Step<T>{speed_minus,
+  const T speed_plus = swing.speed_unpowered + push_off * geometry.push_gain;  // eq. 2
+  const T speed_next = sqrt(speed_plus * speed_plus - geometry.drop);         // eq. 3
+  return Step<T>{swing.speed_minus,
                  speed_plus,
                  speed_next,
-                 {geometry.flight_limit - speed_minus,                      // eq. 4
-                  heel_strike_margin(speed_minus, push_off, geometry),      // eq. 5
-                  geometry.flight_limit - speed_plus,                       // eq. 6, upper
-                  speed_plus - geometry.fall_back_limit}};                  // eq. 6, lower
+                 {geometry.flight_limit - swing.speed_minus,                 // eq. 4
+                  heel_strike_margin(swing, push_off, geometry),             // eq. 5
+                  geometry.flight_limit - speed_plus,                        // eq. 6, upper
+                  speed_plus - geometry.fall_back_limit}};                   // eq. 6, lower
 }
 
 /// One step with the given true speed and applied push-off, on a geometry
