@@ -93,8 +93,10 @@ Interval tight(const Interval& at_center, const DualInterval& over, const AngleP
 
 }  // namespace
 
-StepEnclosure enclose_step_corners(const PieceSwing& slow, const PieceSwing& fast, const Interval& push_off,
-                                   const AnglePiece& piece) {
+// Hot loop of the engine and the verifier: inline the interval and Jet
+// arithmetic into it (GCC's flatten), which roughly halves its cost.
+[[gnu::flatten]] StepEnclosure enclose_step_corners(const PieceSwing& slow, const PieceSwing& fast,
+                                                    const Interval& push_off, const AnglePiece& piece) {
   // For fixed (phi, l) with phi in (0, 45 deg) and speed >= 0: speed_minus
   // rises with speed; speed_plus, speed_next and the fall_back margin rise with
   // speed and push-off; flight_early falls with speed; flight_late falls with
