@@ -32,6 +32,8 @@ add_library(ipwalk_core
   src/engine.cpp
   src/refine.cpp
   src/design.cpp
+  src/nlp.cpp
+  src/compare.cpp
 )
 target_include_directories(ipwalk_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # -fno-math-errno lets sqrt inline and repeated cos calls merge; it changes no value.

@@ -6,9 +6,8 @@
 #include <limits>
 #include <random>
 
-#include <ceres/ceres.h>
-
 #include "ipwalk/detail/parallel.hpp"
+#include "ipwalk/detail/search.hpp"
 #include "ipwalk/engine.hpp"
 #include "ipwalk/io.hpp"
 #include "ipwalk/simulate.hpp"
@@ -89,37 +88,21 @@ CellEnclosure enclose_cell_bisecting(const Config& config, const ControllerTable
 
 // ------------------------------------------------ counterexample search
 
-/// The five search variables (true speed and the four errors) as a point of
-/// the box: x = center + half * sin(z), so the unconstrained optimiser stays inside.
-struct SearchBox {
-  std::array<double, 5> center;
-  std::array<double, 5> half;
-
-  template <typename T>
-  std::array<T, 5> point(const T* z) const {
-    using std::sin;
-    std::array<T, 5> x;
-    for (std::size_t i = 0; i < 5; ++i) x[i] = center[i] + half[i] * sin(z[i]);
-    return x;
-  }
-};
+using detail::SearchBox;
 
 template <typename T>
 Step<T> search_step(const ControllerTable& table, const Walker& walker, const std::array<T, 5>& x) {
   return closed_loop_step(table, walker, x[0], DisturbanceSample<T>{x[1], x[2], x[3], x[4]});
 }
 
-struct MarginCost {
+/// One failure margin of the closed-loop step at a search point.
+struct Margin {
   const ControllerTable* table;
   const Walker* walker;
-  SearchBox box;
   std::size_t mode;
-
   template <typename T>
-  bool operator()(const T* z, T* cost) const {
-    const std::array<T, 5> x = box.point(z);
-    cost[0] = search_step(*table, *walker, x).margins[mode];
-    return true;
+  T operator()(const std::array<T, 5>& x) const {
+    return search_step(*table, *walker, x).margins[mode];
   }
 };
 
@@ -181,13 +164,7 @@ std::optional<Counterexample> find_counterexample(const Config& config, const Co
   // Local minimisation of each margin from its best start.
   for (std::size_t m = 0; m < kFailureModeCount; ++m) {
     std::array<double, 5> z = best_z[m];
-    ceres::GradientProblem problem(new ceres::AutoDiffFirstOrderFunction<MarginCost, 5>(
-        new MarginCost{&table, &config.walker, box, m}));
-    ceres::GradientProblemSolver::Options opts;
-    opts.max_num_iterations = 60;
-    opts.logging_type = ceres::SILENT;
-    ceres::GradientProblemSolver::Summary summary;
-    ceres::Solve(opts, problem, z.data(), &summary);
+    detail::minimise_in_box(box, Margin{&table, &config.walker, m}, z);
     const std::array<double, 5> x = box.point(z.data());
     const Step<double> s = search_step(table, config.walker, x);
     if (!(s.margins[m] > 0.0)) {

@@ -12,7 +12,9 @@
 
 #include <unistd.h>
 
+#include "ipwalk/compare.hpp"
 #include "ipwalk/design.hpp"
+#include "ipwalk/nlp.hpp"
 #include "ipwalk/io.hpp"
 #include "ipwalk/simulate.hpp"
 #include "ipwalk/verify.hpp"
@@ -149,6 +151,31 @@ int main(int argc, char** argv) {
   design_cmd->add_option("--format", table_format, "also write the tables as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
   design_cmd->add_flag("--no-refine", no_refine, "skip the Ceres refinement (engine controls only)");
 
+  std::string nlp_format = "csv";
+  auto* nlp_cmd = app.add_subcommand("nlp", "The paper's NLP design (Ipopt), one table per target");
+  nlp_cmd->add_option("config", config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
+  nlp_cmd->add_option("--out", out_dir, "output folder");
+  nlp_cmd->add_option("--points", points, "evenly spaced table speeds (default: the config's table_points)")->check(CLI::Range(2, 100000));
+  nlp_cmd->add_option("--format", nlp_format, "also write the tables as: csv (always), mat (one file, the paper's layout)")
+      ->check(CLI::IsMember({"csv", "mat"}));
+
+  auto* check_cmd = app.add_subcommand("paper-check", "The paper's own (sampling) verification of a table's grid points");
+  check_cmd->add_option("config", config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
+  check_cmd->add_option("table", table_path, "controller table (.csv, .json, .mat)")->required()->check(CLI::ExistingFile);
+  check_cmd->add_option("--target", target, "target speed w*, rad/s")->required();
+  check_cmd->add_option("--json", json_path, "write the result as JSON");
+
+  CompareOptions compare_options;
+  std::string extra_table;
+  auto* compare_cmd = app.add_subcommand("compare", "Engine vs the paper's NLP on the same measure");
+  compare_cmd->add_option("config", config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
+  compare_cmd->add_option("--json", json_path, "write the comparison as JSON");
+  compare_cmd->add_option("--runs", compare_options.simulate.runs, "Monte Carlo runs")->check(CLI::NonNegativeNumber);
+  compare_cmd->add_option("--steps", compare_options.simulate.steps, "steps per run")->check(CLI::NonNegativeNumber);
+  compare_cmd->add_option("--seed", compare_options.simulate.seed, "Monte Carlo seed");
+  compare_cmd->add_option("--table", extra_table, "a third table to compare (.csv, .json, .mat)")->check(CLI::ExistingFile);
+  compare_cmd->add_option("--threads", compare_options.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -191,7 +218,8 @@ int main(int argc, char** argv) {
         controllers.push_back(summary_json(c));
       }
       if (table_format == "mat") {
-        // The paper's layout needs one speed column for all targets.
+        // The paper's layout (struct C) shares one speed column: one file per
+        // controller, whose nodes may differ where some were inserted.
         for (const DesignedController& c : report.controllers) {
           const std::string stem = (std::filesystem::path(out_dir) / c.name).string();
           write_mat(stem + ".mat", MatTables{c.table.speeds(), {c.target}, {c.table.push_off()}, {c.table.step_angle()}});
@@ -205,6 +233,79 @@ int main(int argc, char** argv) {
       const bool all = std::all_of(report.controllers.begin(), report.controllers.end(),
                                    [](const DesignedController& c) { return c.certificate.certified; });
       return all ? 0 : 1;
+    }
+    if (nlp_cmd->parsed()) {
+      std::filesystem::create_directories(out_dir);
+      const int n = points.value_or(config.table_points);
+      nlohmann::json controllers = nlohmann::json::array();
+      double total = 0.0;
+      int solved = 0, all = 0, restarted = 0;
+      MatTables mat;
+      bool same_speeds = true;
+      std::cout << "| controller | target (rad/s) | points solved | restarts | ms per point | seconds |\n|---|---|---|---|---|---|\n";
+      for (double t : config.targets) {
+        const NlpTable nlp = design_nlp(config, t, n);
+        total += nlp.seconds;
+        int ok = 0, again = 0;
+        for (const NlpPoint& p : nlp.points) {
+          ok += p.solved;
+          again += p.attempts > 1;
+        }
+        solved += ok;
+        all += static_cast<int>(nlp.points.size());
+        restarted += again;
+        if (const auto table = nlp.table()) {
+          write_text((std::filesystem::path(out_dir) / (nlp.name + ".csv")).string(), table_to_csv(*table));
+          if (mat.speeds.empty()) mat.speeds = table->speeds();
+          same_speeds = same_speeds && mat.speeds == table->speeds();
+          mat.targets.push_back(t);
+          mat.push_off.push_back(table->push_off());
+          mat.step_angle.push_back(table->step_angle());
+        }
+        controllers.push_back(to_json(nlp));
+        std::cout << "| " << nlp.name << " | " << fixed(t) << " | " << ok << " / " << nlp.points.size() << " | " << again
+                  << " | " << fixed(1e3 * nlp.seconds / static_cast<double>(nlp.points.size()), 1) << " | "
+                  << fixed(nlp.seconds, 3) << " |\n";
+        for (const NlpPoint& p : nlp.points) {
+          if (!p.solved) std::cout << "FAILED: " << nlp.name << " at omega " << fixed(p.speed, 4) << ": Ipopt " << p.status << " after " << p.attempts << " starts\n";
+        }
+      }
+      if (nlp_format == "mat") {
+        if (!same_speeds) throw InputError("nlp: --format mat needs every target's table on the same speeds (some points failed)");
+        write_mat((std::filesystem::path(out_dir) / (config.name + "-nlp.mat")).string(), mat);
+      }
+      write_json((std::filesystem::path(out_dir) / "report.json").string(),
+                 {{"config", config_path}, {"controllers", controllers}, {"seconds", total}});
+      std::cout << solved << " of " << all << " points solved, " << restarted << " needed restarts; " << fixed(total, 3)
+                << " s, " << fixed(1e3 * total / std::max(1, all), 1) << " ms per point; wrote " << out_dir << "\n";
+      return solved == all ? 0 : 1;
+    }
+    if (check_cmd->parsed()) {
+      const ControllerTable table = read_table(table_path, target);
+      table.check_limits(config.limits, table_path);
+      if (!(*target >= 0.0 && *target <= config.limits.speed_max)) throw InputError("paper-check: --target is outside [0, speed_max]");
+      const PaperCheck c = paper_check(config, table, *target);
+      std::cout << "paper's check of " << table_path << " (sampling, not a proof): " << c.points.size() << " grid points, "
+                << (c.falls ? "a sampled disturbance FALLS" : "no sampled fall") << "; goal set "
+                << (c.goal_set ? "[" + fixed((*c.goal_set)[0]) + ", " + fixed((*c.goal_set)[1]) + "]" : std::string("none")) << "\n";
+      if (!json_path.empty()) write_json(json_path, to_json(c));
+      return 0;
+    }
+    if (compare_cmd->parsed()) {
+      std::optional<ControllerTable> extra;
+      if (!extra_table.empty()) {
+        extra = read_table(extra_table);
+        extra->check_limits(config.limits, extra_table);
+      }
+      const std::vector<TargetComparison> result =
+          compare(config, compare_options, extra, std::filesystem::path(extra_table).filename().string());
+      nlohmann::json targets = nlohmann::json::array();
+      for (const TargetComparison& c : result) {
+        std::cout << to_markdown(c) << "\n";
+        targets.push_back(to_json(c));
+      }
+      if (!json_path.empty()) write_json(json_path, {{"config", config_path}, {"targets", targets}});
+      return 0;
     }
   } catch (const InputError& e) {
     std::cerr << "ipwalk: error: " << e.what() << "\n";

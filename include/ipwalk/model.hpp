@@ -139,12 +139,17 @@ struct Swing {
   T strike;           ///< m l w- sin(2 phi): how much push-off heel-strike allows (eq. 5, first term)
 };
 
+/// The swing quantities at a given speed just before push-off.
+template <typename T>
+Swing<T> swing_at(const T& speed_minus, const StepGeometry<T>& geometry) {
+  return {speed_minus, speed_minus * geometry.cos_twice, geometry.mass_leg * speed_minus * geometry.sin_twice};
+}
+
 /// Swing-down from mid-stance to just before push-off (eq. 1).
 template <typename T>
 Swing<T> swing_down(const T& speed, const StepGeometry<T>& geometry) {
   using std::sqrt;
-  const T speed_minus = sqrt(speed * speed + geometry.drop);  // eq. 1
-  return {speed_minus, speed_minus * geometry.cos_twice, geometry.mass_leg * speed_minus * geometry.sin_twice};
+  return swing_at(T(sqrt(speed * speed + geometry.drop)), geometry);  // eq. 1
 }
 
 /// Heel-strike margin: the collision impulse must push (eq. 5, as corrected
@@ -155,19 +160,30 @@ T heel_strike_margin(const Swing<T>& swing, const P& push_off, const StepGeometr
   return swing.strike - push_off * geometry.cos_twice;  // eq. 5
 }
 
+/// Speed just after heel-strike (eq. 2).
+template <typename T, typename P = T>
+T speed_after_strike(const Swing<T>& swing, const P& push_off, const StepGeometry<T>& geometry) {
+  return swing.speed_unpowered + push_off * geometry.push_gain;  // eq. 2
+}
+
+/// The four signed failure margins (positive = safe), in FailureMode order,
+/// from the speeds before push-off and after heel-strike.
+template <typename T, typename P = T>
+std::array<T, kFailureModeCount> failure_margins(const Swing<T>& swing, const T& speed_plus, const P& push_off,
+                                                 const StepGeometry<T>& geometry) {
+  return {geometry.flight_limit - swing.speed_minus,      // eq. 4
+          heel_strike_margin(swing, push_off, geometry),  // eq. 5
+          geometry.flight_limit - speed_plus,             // eq. 6, upper
+          speed_plus - geometry.fall_back_limit};         // eq. 6, lower
+}
+
 /// The rest of the step from the swing-down.
 template <typename T, typename P = T>
 Step<T> step_from_swing(const Swing<T>& swing, const P& push_off, const StepGeometry<T>& geometry) {
   using std::sqrt;
-  const T speed_plus = swing.speed_unpowered + push_off * geometry.push_gain;  // eq. 2
-  const T speed_next = sqrt(speed_plus * speed_plus - geometry.drop);         // eq. 3
-  return Step<T>{swing.speed_minus,
-                 speed_plus,
-                 speed_next,
-                 {geometry.flight_limit - swing.speed_minus,                 // eq. 4
-                  heel_strike_margin(swing, push_off, geometry),             // eq. 5
-                  geometry.flight_limit - speed_plus,                        // eq. 6, upper
-                  speed_plus - geometry.fall_back_limit}};                   // eq. 6, lower
+  const T speed_plus = speed_after_strike(swing, push_off, geometry);  // eq. 2
+  const T speed_next = sqrt(speed_plus * speed_plus - geometry.drop);  // eq. 3
+  return Step<T>{swing.speed_minus, speed_plus, speed_next, failure_margins(swing, speed_plus, push_off, geometry)};
 }
 
 /// One step with the given true speed and applied push-off, on a geometry

@@ -1,0 +1,58 @@
+// `ipwalk compare`: the engine's design and the paper's NLP design (and any
+// given table) measured on the same scale: the certified verifier and the
+// paper's Monte Carlo test.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "ipwalk/model.hpp"
+#include "ipwalk/simulate.hpp"
+#include "ipwalk/table.hpp"
+#include "ipwalk/verify.hpp"
+
+namespace ipwalk {
+
+/// One design method's figures for one target.
+struct MethodMeasure {
+  std::string method;  ///< "engine", "nlp", or the given table's file name
+  bool available = false;  ///< false if the method produced no table
+  std::string note;
+  bool certified = false;
+  double safe_fraction = 0.0, fails_fraction = 0.0, unknown_fraction = 0.0;
+  std::optional<Range> goal_set;
+  std::optional<int> max_steps_to_goal;
+  int mc_falls = 0;
+  long long mc_steps = 0;
+  double design_seconds = 0.0;
+  std::optional<Range> paper_goal_set;  ///< the paper's own (sampling) check of the table
+};
+
+struct TargetComparison {
+  std::string name;
+  double target = 0.0;
+  std::vector<MethodMeasure> methods;  ///< engine, nlp, then the given table
+};
+
+struct CompareOptions {
+  SimulateOptions simulate;  ///< the paper's protocol by default (10^3 x 10^3)
+  int threads = 0;
+  int points = 0;  ///< table nodes (0: the config's)
+};
+
+/// Measures a table on the common scale.
+MethodMeasure measure(const Config& config, const ControllerTable& table, double target, const std::string& method,
+                      double design_seconds, const CompareOptions& options);
+
+std::vector<TargetComparison> compare(const Config& config, const CompareOptions& options,
+                                      const std::optional<ControllerTable>& extra = std::nullopt,
+                                      const std::string& extra_name = "table");
+
+nlohmann::json to_json(const TargetComparison& c);
+/// The side-by-side Markdown table of one target.
+std::string to_markdown(const TargetComparison& c);
+
+}  // namespace ipwalk

@@ -1,0 +1,140 @@
+#include "ipwalk/compare.hpp"
+
+#include <cstdio>
+#include <sstream>
+
+#include "ipwalk/design.hpp"
+#include "ipwalk/nlp.hpp"
+
+namespace ipwalk {
+
+MethodMeasure measure(const Config& config, const ControllerTable& table, double target, const std::string& method,
+                      double design_seconds, const CompareOptions& options) {
+  MethodMeasure m;
+  m.method = method;
+  m.available = true;
+  m.design_seconds = design_seconds;
+  VerifyOptions v;
+  v.cells = config.verify_cells;
+  v.threads = options.threads;
+  const VerifyReport r = verify(config, table, target, v);
+  m.certified = r.certified;
+  m.safe_fraction = r.safe_fraction;
+  m.fails_fraction = r.fails_fraction;
+  m.unknown_fraction = r.unknown_fraction;
+  m.goal_set = r.goal_set;
+  m.max_steps_to_goal = r.max_steps_to_goal;
+  SimulateOptions s = options.simulate;
+  s.threads = options.threads;
+  const SimulationReport sim = simulate(config, table, s);
+  m.mc_falls = sim.falls;
+  m.mc_steps = sim.steps;
+  m.paper_goal_set = paper_check(config, table, target).goal_set;
+  return m;
+}
+
+std::vector<TargetComparison> compare(const Config& config, const CompareOptions& options,
+                                      const std::optional<ControllerTable>& extra, const std::string& extra_name) {
+  DesignOptions d;
+  d.threads = options.threads;
+  if (options.points > 0) d.points = options.points;
+  const DesignReport engine = design(config, config.targets, d);
+  std::vector<TargetComparison> out;
+  for (std::size_t k = 0; k < config.targets.size(); ++k) {
+    const double target = config.targets[k];
+    const DesignedController& e = engine.controllers[k];
+    TargetComparison c;
+    c.name = e.name;
+    c.target = target;
+    // The engine's time: its share of the shared transitions plus its own.
+    const double engine_seconds = e.seconds + engine.transition_seconds / static_cast<double>(config.targets.size());
+    c.methods.push_back(measure(config, e.table, target, "engine", engine_seconds, options));
+    const NlpTable nlp = design_nlp(config, target, options.points > 0 ? options.points : config.table_points);
+    if (const auto table = nlp.table()) {
+      c.methods.push_back(measure(config, *table, target, "NLP", nlp.seconds, options));
+      std::size_t failed = 0;
+      for (const NlpPoint& p : nlp.points) failed += !p.solved;
+      if (failed) c.methods.back().note = std::to_string(failed) + " NLP points failed and were left out";
+    } else {
+      MethodMeasure none;
+      none.method = "NLP";
+      none.note = "fewer than two NLP points solved";
+      none.design_seconds = nlp.seconds;
+      c.methods.push_back(none);
+    }
+    if (extra) c.methods.push_back(measure(config, *extra, target, extra_name, 0.0, options));
+    out.push_back(std::move(c));
+  }
+  return out;
+}
+
+nlohmann::json to_json(const TargetComparison& c) {
+  nlohmann::json j = {{"name", c.name}, {"target", c.target}};
+  for (const MethodMeasure& m : c.methods) {
+    const auto range = [](const std::optional<Range>& r) { return r ? nlohmann::json(*r) : nlohmann::json(); };
+    nlohmann::json mj = {{"certified", m.certified},
+                         {"safe_fraction", m.safe_fraction},
+                         {"fails_fraction", m.fails_fraction},
+                         {"unknown_fraction", m.unknown_fraction},
+                         {"goal_set", range(m.goal_set)},
+                         {"goal_set_width", m.goal_set ? nlohmann::json((*m.goal_set)[1] - (*m.goal_set)[0]) : nlohmann::json()},
+                         {"max_steps_to_goal", m.max_steps_to_goal ? nlohmann::json(*m.max_steps_to_goal) : nlohmann::json()},
+                         {"mc_falls", m.mc_falls},
+                         {"mc_steps", m.mc_steps},
+                         {"design_seconds", m.design_seconds},
+                         {"paper_goal_set", range(m.paper_goal_set)}};
+    if (!m.available) mj["available"] = false;
+    if (!m.note.empty()) mj["note"] = m.note;
+    const std::string key = m.method == "engine" ? "engine" : m.method == "NLP" ? "nlp" : "table";
+    j[key] = mj;
+    if (key == "table") j["table_name"] = m.method;
+  }
+  return j;
+}
+
+std::string to_markdown(const TargetComparison& c) {
+  std::ostringstream out;
+  char buf[128];
+  std::snprintf(buf, sizeof buf, "### %s (target %.3f rad/s)\n\n", c.name.c_str(), c.target);
+  out << buf << "| metric |";
+  for (const MethodMeasure& m : c.methods) out << " " << m.method << " |";
+  out << "\n|---|";
+  for (std::size_t i = 0; i < c.methods.size(); ++i) out << "---|";
+  out << "\n";
+  const auto row = [&](const std::string& label, auto cell) {
+    out << "| " << label << " |";
+    for (const MethodMeasure& m : c.methods) out << " " << (m.available ? cell(m) : std::string("n/a")) << " |";
+    out << "\n";
+  };
+  const auto fmt = [](const char* f, double x) {
+    char b[64];
+    std::snprintf(b, sizeof b, f, x);
+    return std::string(b);
+  };
+  row("certified over all of `[0, speed_max]`", [](const MethodMeasure& m) { return std::string(m.certified ? "yes" : "no"); });
+  row("share of speed range proved safe / refuted / unknown", [&](const MethodMeasure& m) {
+    return fmt("%.1f", 100 * m.safe_fraction) + " / " + fmt("%.1f", 100 * m.fails_fraction) + " / " +
+           fmt("%.1f", 100 * m.unknown_fraction) + " %";
+  });
+  row("certified goal-set width (rad/s)", [&](const MethodMeasure& m) {
+    return m.goal_set ? fmt("%.3f", (*m.goal_set)[1] - (*m.goal_set)[0]) + " [" + fmt("%.3f", (*m.goal_set)[0]) + ", " +
+                            fmt("%.3f", (*m.goal_set)[1]) + "]"
+                      : std::string("none");
+  });
+  row("worst-case steps to the goal set", [](const MethodMeasure& m) {
+    return m.max_steps_to_goal ? std::to_string(*m.max_steps_to_goal) : std::string("none");
+  });
+  row("falls in the Monte Carlo test", [](const MethodMeasure& m) {
+    return std::to_string(m.mc_falls) + " in " + std::to_string(m.mc_steps) + " steps";
+  });
+  row("design time (s)", [&](const MethodMeasure& m) { return fmt("%.3f", m.design_seconds); });
+  row("paper's sampled goal set (not a proof)", [&](const MethodMeasure& m) {
+    return m.paper_goal_set ? "[" + fmt("%.3f", (*m.paper_goal_set)[0]) + ", " + fmt("%.3f", (*m.paper_goal_set)[1]) + "]"
+                            : std::string("none");
+  });
+  for (const MethodMeasure& m : c.methods)
+    if (!m.note.empty()) out << "\n" << m.method << ": " << m.note << "\n";
+  return out.str();
+}
+
+}  // namespace ipwalk

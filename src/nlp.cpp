@@ -1,0 +1,541 @@
+#include "ipwalk/nlp.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <cstring>
+#include <iostream>
+#include <random>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <ceres/jet.h>
+#include <coin/IpIpoptApplication.hpp>
+#include <coin/IpSolveStatistics.hpp>
+#include <coin/IpTNLP.hpp>
+
+#include "ipwalk/detail/parallel.hpp"
+#include "ipwalk/detail/search.hpp"
+#include "ipwalk/io.hpp"
+#include "ipwalk/simulate.hpp"
+
+namespace ipwalk {
+
+std::vector<std::array<int, 4>> nlp_steps() {
+  std::vector<std::array<int, 4>> steps = {{0, 0, 0, 0}};
+  for (int sl : {-1, 1})
+    for (int sp : {-1, 1})
+      for (int sa : {-1, 1})
+        for (int sw : {-1, 1}) steps.push_back({sl, sp, sa, sw});
+  return steps;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr int kPerStep = 7;   // 3 dynamics equalities + 4 no-fall inequalities
+constexpr int kLocal = 5;     // phi, p, w_minus, w_plus, w_next of one step
+
+/// The constraints of one simulated step in the squared form of MODEL.md §4,
+/// on the model's own templated pieces: disturbed controls and leg, then
+/// w_minus^2 = w0'^2 + drop', w_plus = ..., w_next^2 = w_plus^2 - drop', and
+/// the four margins (>= 0).
+template <typename T>
+void step_constraints(const Config& c, double speed, const std::array<int, 4>& sign, const T* local, T* out) {
+  const Disturbance& d = c.disturbance;
+  const T& phi = local[0];
+  const T& p = local[1];
+  const T& w_minus = local[2];
+  const T& w_plus = local[3];
+  const T& w_next = local[4];
+  const T leg(c.walker.leg_length + sign[0] * d.leg_length);
+  const T push = p + T(sign[1] * d.push_off);
+  const T angle = phi + T(sign[2] * d.step_angle);
+  // w0' = w0 + dw, the true speed of that corner (a speed cannot be negative).
+  const double start = std::max(0.0, speed + sign[3] * d.speed);
+  const StepGeometry<T> g = step_geometry(angle, leg, c.walker);
+  const Swing<T> swing = swing_at(w_minus, g);
+  out[0] = w_minus * w_minus - (T(start * start) + g.drop);        // eq. 1, squared
+  out[1] = w_plus - speed_after_strike(swing, push, g);             // eq. 2
+  out[2] = w_next * w_next - (w_plus * w_plus - g.drop);            // eq. 3, squared
+  const std::array<T, kFailureModeCount> m = failure_margins(swing, w_plus, push, g);  // eqs. 4-6
+  for (std::size_t k = 0; k < kFailureModeCount; ++k) out[3 + k] = m[k];
+}
+
+/// One NLP of the paper at one table speed. With `full` false it is the
+/// start problem: the nominal step only, objective (w_next - w*)^2 plus a
+/// 1e-6 regularisation toward `regularise` (fractions of the control ranges).
+class PointNlp : public Ipopt::TNLP {
+ public:
+  PointNlp(const Config& config, double speed, double target, bool full, std::array<double, 2> regularise,
+           std::array<double, 2> start_control)
+      : config_(config), speed_(speed), target_(target), full_(full), regularise_(regularise) {
+    steps_ = nlp_steps();
+    if (!full_) steps_.resize(1);
+    start_.assign(static_cast<std::size_t>(2 + 3 * steps_.size()), 0.0);
+    start_[0] = start_control[0];
+    start_[1] = start_control[1];
+    // Speeds of each step simulated with the start controls, kept in bounds.
+    const double top = speed_unit(config_.walker);
+    for (std::size_t k = 0; k < steps_.size(); ++k) {
+      const auto& s = steps_[k];
+      const Disturbance& d = config_.disturbance;
+      const Step<double> st = step(std::max(0.0, speed + s[3] * d.speed), start_control[1] + s[1] * d.push_off,
+                                   start_control[0] + s[2] * d.step_angle, config_.walker.leg_length + s[0] * d.leg_length,
+                                   config_.walker);
+      const auto clip = [&](double x) { return std::isfinite(x) ? std::clamp(x, 0.0, top) : 0.5 * top; };
+      start_[2 + 3 * k] = clip(st.speed_minus);
+      start_[3 + 3 * k] = clip(st.speed_plus);
+      start_[4 + 3 * k] = clip(st.speed_next);
+    }
+  }
+
+  bool get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index& nnz_jac_g, Ipopt::Index& nnz_h_lag,
+                    IndexStyleEnum& index_style) override {
+    n = static_cast<Ipopt::Index>(start_.size());
+    m = static_cast<Ipopt::Index>(kPerStep * steps_.size() + (full_ ? 1 : 0));
+    nnz_jac_g = static_cast<Ipopt::Index>(kPerStep * kLocal * steps_.size() + (full_ ? 1 : 0));
+    nnz_h_lag = 0;  // limited-memory Hessian
+    index_style = C_STYLE;
+    return true;
+  }
+
+  bool get_bounds_info(Ipopt::Index n, Ipopt::Number* x_l, Ipopt::Number* x_u, Ipopt::Index m, Ipopt::Number* g_l,
+                       Ipopt::Number* g_u) override {
+    x_l[0] = 0.0;
+    x_u[0] = config_.limits.step_angle_max;
+    x_l[1] = 0.0;
+    x_u[1] = config_.limits.push_off_max;
+    for (Ipopt::Index i = 2; i < n; ++i) {
+      x_l[i] = 0.0;
+      x_u[i] = speed_unit(config_.walker);  // every speed in [0, sqrt(g/l)]
+    }
+    for (std::size_t k = 0; k < steps_.size(); ++k) {
+      for (int e = 0; e < 3; ++e) g_l[kPerStep * k + e] = g_u[kPerStep * k + e] = 0.0;
+      for (int e = 3; e < kPerStep; ++e) {
+        g_l[kPerStep * k + e] = 0.0;
+        g_u[kPerStep * k + e] = 2e19;  // Ipopt's +infinity
+      }
+    }
+    if (full_) {  // Lyapunov decrease on the nominal step
+      g_l[m - 1] = -2e19;
+      g_u[m - 1] = 0.0;
+    }
+    return true;
+  }
+
+  bool get_starting_point(Ipopt::Index n, bool init_x, Ipopt::Number* x, bool, Ipopt::Number*, Ipopt::Number*,
+                          Ipopt::Index, bool, Ipopt::Number*) override {
+    if (init_x) std::copy(start_.begin(), start_.begin() + n, x);
+    return true;
+  }
+
+  bool eval_f(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number& f) override {
+    f = objective(x);
+    return true;
+  }
+
+  bool eval_grad_f(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Number* grad) override {
+    std::fill(grad, grad + n, 0.0);
+    if (full_) {
+      for (std::size_t k = 1; k < steps_.size(); ++k) grad[4 + 3 * k] = 2.0 * (x[4 + 3 * k] - target_);  // eq. 16
+    } else {
+      grad[4] = 2.0 * (x[4] - target_);
+      const auto [phi_r, p_r] = regularisation_point();
+      grad[0] = 2e-6 * (x[0] - phi_r) / (config_.limits.step_angle_max * config_.limits.step_angle_max);
+      grad[1] = 2e-6 * (x[1] - p_r) / (config_.limits.push_off_max * config_.limits.push_off_max);
+    }
+    return true;
+  }
+
+  bool eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index m, Ipopt::Number* g) override {
+    for (std::size_t k = 0; k < steps_.size(); ++k) {
+      const double local[kLocal] = {x[0], x[1], x[2 + 3 * k], x[3 + 3 * k], x[4 + 3 * k]};
+      step_constraints(config_, speed_, steps_[k], local, g + kPerStep * k);
+    }
+    if (full_) g[m - 1] = (x[4] - target_) * (x[4] - target_) - (speed_ - target_) * (speed_ - target_);
+    return true;
+  }
+
+  bool eval_jac_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index m, Ipopt::Index, Ipopt::Index* rows,
+                  Ipopt::Index* cols, Ipopt::Number* values) override {
+    using J = ceres::Jet<double, kLocal>;
+    Ipopt::Index e = 0;
+    for (std::size_t k = 0; k < steps_.size(); ++k) {
+      const Ipopt::Index vars[kLocal] = {0, 1, static_cast<Ipopt::Index>(2 + 3 * k),
+                                         static_cast<Ipopt::Index>(3 + 3 * k), static_cast<Ipopt::Index>(4 + 3 * k)};
+      if (values == nullptr) {
+        for (int c = 0; c < kPerStep; ++c)
+          for (int v = 0; v < kLocal; ++v, ++e) {
+            rows[e] = static_cast<Ipopt::Index>(kPerStep * k + c);
+            cols[e] = vars[v];
+          }
+      } else {
+        J local[kLocal], out[kPerStep];
+        for (int v = 0; v < kLocal; ++v) local[v] = J(x[vars[v]], v);
+        step_constraints(config_, speed_, steps_[k], local, out);
+        for (int c = 0; c < kPerStep; ++c)
+          for (int v = 0; v < kLocal; ++v) values[e++] = out[c].v[v];
+      }
+    }
+    if (full_) {
+      if (values == nullptr) {
+        rows[e] = m - 1;
+        cols[e] = 4;
+      } else {
+        values[e] = 2.0 * (x[4] - target_);
+      }
+    }
+    return true;
+  }
+
+  void finalize_solution(Ipopt::SolverReturn status, Ipopt::Index n, const Ipopt::Number* x, const Ipopt::Number*,
+                         const Ipopt::Number*, Ipopt::Index, const Ipopt::Number*, const Ipopt::Number*,
+                         Ipopt::Number obj_value, const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
+    status_ = status;
+    solution_.assign(x, x + n);
+    objective_ = obj_value;
+  }
+
+  Ipopt::SolverReturn status() const { return status_; }
+  const std::vector<double>& solution() const { return solution_; }
+  double final_objective() const { return objective_; }
+
+ private:
+  std::array<double, 2> regularisation_point() const {
+    return {regularise_[0] * config_.limits.step_angle_max, regularise_[1] * config_.limits.push_off_max};
+  }
+
+  double objective(const double* x) const {
+    if (full_) {
+      double sum = 0.0;
+      for (std::size_t k = 1; k < steps_.size(); ++k) sum += (x[4 + 3 * k] - target_) * (x[4 + 3 * k] - target_);
+      return sum;  // eq. 16: the 16 corner steps, not the nominal one
+    }
+    const auto [phi_r, p_r] = regularisation_point();
+    const double a = (x[0] - phi_r) / config_.limits.step_angle_max, b = (x[1] - p_r) / config_.limits.push_off_max;
+    return (x[4] - target_) * (x[4] - target_) + 1e-6 * (a * a + b * b);
+  }
+
+  Config config_;
+  double speed_, target_;
+  bool full_;
+  std::array<double, 2> regularise_;
+  std::vector<std::array<int, 4>> steps_;
+  std::vector<double> start_;
+  Ipopt::SolverReturn status_ = Ipopt::INTERNAL_ERROR;
+  std::vector<double> solution_;
+  double objective_ = 0.0;
+};
+
+std::string status_name(Ipopt::SolverReturn s) {
+  switch (s) {
+    case Ipopt::SUCCESS: return "success";
+    case Ipopt::MAXITER_EXCEEDED: return "max_iterations";
+    case Ipopt::CPUTIME_EXCEEDED: return "cpu_time";
+    case Ipopt::STOP_AT_TINY_STEP: return "tiny_step";
+    case Ipopt::STOP_AT_ACCEPTABLE_POINT: return "acceptable";
+    case Ipopt::LOCAL_INFEASIBILITY: return "infeasible";
+    case Ipopt::USER_REQUESTED_STOP: return "user_stop";
+    case Ipopt::DIVERGING_ITERATES: return "diverging";
+    case Ipopt::RESTORATION_FAILURE: return "restoration_failure";
+    case Ipopt::ERROR_IN_STEP_COMPUTATION: return "step_error";
+    case Ipopt::INVALID_NUMBER_DETECTED: return "invalid_number";
+    case Ipopt::TOO_FEW_DEGREES_OF_FREEDOM: return "too_few_degrees_of_freedom";
+    case Ipopt::INVALID_OPTION: return "invalid_option";
+    case Ipopt::OUT_OF_MEMORY: return "out_of_memory";
+    default: return "internal_error";
+  }
+}
+
+Ipopt::SmartPtr<Ipopt::IpoptApplication> make_solver(const NlpOptions& options) {
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
+  app->Options()->SetNumericValue("tol", options.tolerance);
+  app->Options()->SetNumericValue("constr_viol_tol", options.tolerance);
+  app->Options()->SetIntegerValue("max_iter", options.max_iterations);
+  app->Options()->SetStringValue("hessian_approximation", "limited-memory");
+  app->Options()->SetStringValue("mu_strategy", "adaptive");
+  app->Options()->SetIntegerValue("print_level", 0);
+  app->Options()->SetStringValue("sb", "yes");
+  // The problem is tiny: the default 1000 % extra MUMPS workspace makes every
+  // factorisation map and unmap megabytes.
+  app->Options()->SetIntegerValue("mumps_mem_percent", 50);
+  // "" skips reading an ipopt.opt file from the working directory, so a
+  // stray file cannot change the baseline.
+  if (app->Initialize("") != Ipopt::Solve_Succeeded) throw std::runtime_error("Ipopt failed to initialise");
+  return app;
+}
+
+NlpPoint solve_with(Ipopt::IpoptApplication* app, const Config& config, double speed, double target,
+                    const NlpOptions& options) {
+  const auto start = Clock::now();
+  NlpPoint point;
+  point.speed = speed;
+  for (const auto& regularise : options.starts) {
+    ++point.attempts;
+    // Stage 1: the undisturbed single-step problem, from the regularisation target.
+    const std::array<double, 2> mid = {regularise[0] * config.limits.step_angle_max,
+                                       regularise[1] * config.limits.push_off_max};
+    Ipopt::SmartPtr<PointNlp> first = new PointNlp(config, speed, target, false, regularise, mid);
+    app->OptimizeTNLP(Ipopt::GetRawPtr(first));
+    if (Ipopt::IsValid(app->Statistics())) point.iterations += app->Statistics()->IterationCount();
+    const std::array<double, 2> from =
+        first->status() == Ipopt::SUCCESS ? std::array<double, 2>{first->solution()[0], first->solution()[1]} : mid;
+    // Stage 2: the robust problem from there.
+    Ipopt::SmartPtr<PointNlp> full = new PointNlp(config, speed, target, true, regularise, from);
+    app->OptimizeTNLP(Ipopt::GetRawPtr(full));
+    if (Ipopt::IsValid(app->Statistics())) point.iterations += app->Statistics()->IterationCount();
+    point.status = status_name(full->status());
+    if (!full->solution().empty()) {
+      point.control = {full->solution()[1], full->solution()[0]};
+      point.objective = full->final_objective();
+    }
+    if (full->status() == Ipopt::SUCCESS) {
+      point.solved = true;
+      break;
+    }
+  }
+  point.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  return point;
+}
+
+/// A point as it crosses a pipe from a worker process.
+struct WirePoint {
+  double speed, push_off, step_angle, objective, seconds;
+  int solved, attempts, iterations;
+  char status[32];
+};
+
+WirePoint to_wire(const NlpPoint& p) {
+  WirePoint w{p.speed, p.control.push_off, p.control.step_angle, p.objective, p.seconds, p.solved ? 1 : 0,
+              p.attempts, p.iterations, {}};
+  std::snprintf(w.status, sizeof w.status, "%s", p.status.c_str());
+  return w;
+}
+
+NlpPoint from_wire(const WirePoint& w) {
+  NlpPoint p;
+  p.speed = w.speed;
+  p.control = {w.push_off, w.step_angle};
+  p.objective = w.objective;
+  p.seconds = w.seconds;
+  p.solved = w.solved != 0;
+  p.attempts = w.attempts;
+  p.iterations = w.iterations;
+  p.status = std::string(w.status, strnlen(w.status, sizeof w.status));
+  return p;
+}
+
+/// Solves every speed, spreading them over worker processes (point k goes to
+/// worker k mod n). A worker that dies leaves its points to the parent.
+std::vector<NlpPoint> solve_all(const Config& config, const std::vector<double>& speeds, double target,
+                                const NlpOptions& options) {
+  std::vector<std::optional<NlpPoint>> results(speeds.size());
+  const int workers = std::min<int>(detail::resolve_threads(options.processes), static_cast<int>(speeds.size()));
+  if (workers > 1) {
+    std::vector<std::pair<pid_t, int>> children;  // pid, read end
+    // Buffered output would otherwise be written again by the children.
+    std::fflush(nullptr);
+    std::cout.flush();
+    std::cerr.flush();
+    for (int w = 0; w < workers; ++w) {
+      int fd[2];
+      if (pipe(fd) != 0) break;
+      const pid_t pid = fork();
+      if (pid < 0) {
+        close(fd[0]);
+        close(fd[1]);
+        break;
+      }
+      if (pid == 0) {  // worker
+        close(fd[0]);
+        Ipopt::SmartPtr<Ipopt::IpoptApplication> app = make_solver(options);
+        for (std::size_t k = static_cast<std::size_t>(w); k < speeds.size(); k += static_cast<std::size_t>(workers)) {
+          const WirePoint wire = to_wire(solve_with(Ipopt::GetRawPtr(app), config, speeds[k], target, options));
+          const auto index = static_cast<std::uint64_t>(k);
+          if (write(fd[1], &index, sizeof index) != sizeof index || write(fd[1], &wire, sizeof wire) != sizeof wire) _exit(1);
+        }
+        close(fd[1]);
+        _exit(0);
+      }
+      close(fd[1]);
+      children.emplace_back(pid, fd[0]);
+    }
+    for (const auto& [pid, fd] : children) {
+      std::uint64_t index = 0;
+      WirePoint wire{};
+      while (read(fd, &index, sizeof index) == sizeof index && read(fd, &wire, sizeof wire) == sizeof wire) {
+        if (index < results.size()) results[index] = from_wire(wire);
+      }
+      close(fd);
+      int status = 0;
+      waitpid(pid, &status, 0);
+    }
+  }
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
+  for (std::size_t k = 0; k < speeds.size(); ++k) {
+    if (results[k]) continue;
+    if (!Ipopt::IsValid(app)) app = make_solver(options);
+    results[k] = solve_with(Ipopt::GetRawPtr(app), config, speeds[k], target, options);
+  }
+  std::vector<NlpPoint> out;
+  for (auto& r : results) out.push_back(std::move(*r));
+  return out;
+}
+
+}  // namespace
+
+NlpPoint solve_point(const Config& config, double speed, double target, const NlpOptions& options) {
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app = make_solver(options);
+  return solve_with(Ipopt::GetRawPtr(app), config, speed, target, options);
+}
+
+std::optional<ControllerTable> NlpTable::table() const {
+  std::vector<double> w, p, phi;
+  for (const NlpPoint& pt : points) {
+    if (!pt.solved) continue;
+    w.push_back(pt.speed);
+    p.push_back(pt.control.push_off);
+    phi.push_back(pt.control.step_angle);
+  }
+  if (w.size() < 2) return std::nullopt;
+  return ControllerTable(w, p, phi, name);
+}
+
+NlpTable design_nlp(const Config& config, double target, int points, const NlpOptions& options) {
+  if (points < 2) throw InputError("nlp: --points must be at least 2, got " + std::to_string(points));
+  const auto start = Clock::now();
+  NlpTable t;
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%s-nlp-w%.3f", config.name.c_str(), target);
+  t.name = buf;
+  t.target = target;
+  std::vector<double> speeds;
+  for (int k = 0; k < points; ++k) {
+    speeds.push_back(k + 1 == points ? config.limits.speed_max : config.limits.speed_max * k / (points - 1));
+  }
+  t.points = solve_all(config, speeds, target, options);
+  t.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  return t;
+}
+
+nlohmann::json to_json(const NlpTable& t) {
+  nlohmann::json points = nlohmann::json::array();
+  for (const NlpPoint& p : t.points) {
+    points.push_back({{"omega", p.speed},
+                      {"p", p.control.push_off},
+                      {"phi", p.control.step_angle},
+                      {"status", p.status},
+                      {"solved", p.solved},
+                      {"attempts", p.attempts},
+                      {"iterations", p.iterations},
+                      {"objective", p.objective},
+                      {"seconds", p.seconds}});
+  }
+  const auto table = t.table();
+  return {{"name", t.name},
+          {"target", t.target},
+          {"table", table ? table_to_json(*table) : nlohmann::json()},
+          {"seconds", t.seconds},
+          {"points", points}};
+}
+
+// ------------------------------------------------------------ paper's check
+
+namespace {
+
+/// w_next of the closed-loop step at a search point, with a sign.
+struct NextSpeed {
+  const ControllerTable* table;
+  const Walker* walker;
+  double sign;
+  template <typename T>
+  T operator()(const std::array<T, 5>& x) const {
+    const Step<T> s = closed_loop_step(*table, *walker, x[0], DisturbanceSample<T>{x[1], x[2], x[3], x[4]});
+    return T(sign) * s.speed_next;
+  }
+};
+
+}  // namespace
+
+PaperCheck paper_check(const Config& config, const ControllerTable& table, double target, int samples,
+                       std::uint64_t seed) {
+  PaperCheck check;
+  check.target = target;
+  const Disturbance& d = config.disturbance;
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> angle(-M_PI / 2, M_PI / 2);
+  std::vector<bool> may_increase;
+  for (double w : table.speeds()) {
+    const detail::SearchBox box{{w, 0.0, 0.0, 0.0, 0.0}, {0.0, d.leg_length, d.push_off, d.step_angle, d.speed}};
+    PaperCheckPoint pt;
+    pt.speed = w;
+    pt.next_min = std::numeric_limits<double>::infinity();
+    pt.next_max = -pt.next_min;
+    double worst_v = -std::numeric_limits<double>::infinity();
+    std::array<double, 5> z_min{}, z_max{};
+    const auto consider = [&](const std::array<double, 5>& z) {
+      const std::array<double, 5> x = box.point(z.data());
+      const Step<double> s = closed_loop_step(table, config.walker, x[0], DisturbanceSample<double>{x[1], x[2], x[3], x[4]});
+      if (first_failure(s)) {
+        pt.falls = true;
+        return;
+      }
+      if (s.speed_next < pt.next_min) {
+        pt.next_min = s.speed_next;
+        z_min = z;
+      }
+      if (s.speed_next > pt.next_max) {
+        pt.next_max = s.speed_next;
+        z_max = z;
+      }
+      worst_v = std::max(worst_v, (s.speed_next - target) * (s.speed_next - target));
+    };
+    // Corners of D, random samples, then a local search from the extremes.
+    for (int corner = 0; corner < 16; ++corner) {
+      std::array<double, 5> z{};
+      for (int b = 0; b < 4; ++b) z[static_cast<std::size_t>(b) + 1] = (corner >> b & 1) ? M_PI / 2 : -M_PI / 2;
+      consider(z);
+    }
+    for (int s = 0; s < samples; ++s) {
+      std::array<double, 5> z{};
+      for (std::size_t i = 1; i < 5; ++i) z[i] = angle(rng);
+      consider(z);
+    }
+    if (!pt.falls && std::isfinite(pt.next_min)) {
+      detail::minimise_in_box(box, NextSpeed{&table, &config.walker, 1.0}, z_min);
+      detail::minimise_in_box(box, NextSpeed{&table, &config.walker, -1.0}, z_max);
+      consider(z_min);
+      consider(z_max);
+    }
+    pt.lyapunov_decrease = !pt.falls && worst_v < (w - target) * (w - target);
+    check.falls = check.falls || pt.falls;
+    may_increase.push_back(!pt.lyapunov_decrease);
+    check.points.push_back(pt);
+  }
+  for (std::size_t k = 0; k < check.points.size(); ++k) {
+    if (!may_increase[k]) continue;
+    const double w = check.points[k].speed;
+    if (!check.goal_set) check.goal_set = std::array<double, 2>{w, w};
+    (*check.goal_set)[0] = std::min((*check.goal_set)[0], w);
+    (*check.goal_set)[1] = std::max((*check.goal_set)[1], w);
+  }
+  return check;
+}
+
+nlohmann::json to_json(const PaperCheck& c) {
+  nlohmann::json points = nlohmann::json::array();
+  for (const PaperCheckPoint& p : c.points) {
+    points.push_back({{"omega", p.speed}, {"next_min", p.next_min}, {"next_max", p.next_max}, {"falls", p.falls},
+                      {"lyapunov_decrease", p.lyapunov_decrease}});
+  }
+  return {{"description", "the paper's sampling check at the table's grid points (not a proof)"},
+          {"target", c.target},
+          {"falls", c.falls},
+          {"goal_set", c.goal_set ? nlohmann::json(*c.goal_set) : nlohmann::json()},
+          {"points", points}};
+}
+
+}  // namespace ipwalk
