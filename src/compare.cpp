@@ -34,7 +34,11 @@ MethodMeasure measure(const Config& config, const ControllerTable& table, double
 }
 
 std::vector<TargetComparison> compare(const Config& config, const CompareOptions& options,
-                                      const std::optional<ControllerTable>& extra, const std::string& extra_name) {
+                                      const std::vector<ControllerTable>& extra, const std::string& extra_name) {
+  if (!extra.empty() && extra.size() != config.targets.size()) {
+    throw InputError("compare: need one extra table per target (" + std::to_string(config.targets.size()) + "), got " +
+                     std::to_string(extra.size()));
+  }
   DesignOptions d;
   d.threads = options.threads;
   if (options.points > 0) d.points = options.points;
@@ -62,7 +66,7 @@ std::vector<TargetComparison> compare(const Config& config, const CompareOptions
       none.design_seconds = nlp.seconds;
       c.methods.push_back(none);
     }
-    if (extra) c.methods.push_back(measure(config, *extra, target, extra_name, 0.0, options));
+    if (!extra.empty()) c.methods.push_back(measure(config, extra[k], target, extra_name, 0.0, options));
     out.push_back(std::move(c));
   }
   return out;

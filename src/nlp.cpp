@@ -64,6 +64,16 @@ void step_constraints(const Config& c, double speed, const std::array<int, 4>& s
   for (std::size_t k = 0; k < kFailureModeCount; ++k) out[3 + k] = m[k];
 }
 
+/// The Jacobian of one step's constraints by forward-mode Jets.
+void step_jacobian(const Config& c, double speed, const std::array<int, 4>& sign, const double* x, double* rows) {
+  using J = ceres::Jet<double, kLocal>;
+  J local[kLocal], out[kPerStep];
+  for (int v = 0; v < kLocal; ++v) local[v] = J(x[v], v);
+  step_constraints(c, speed, sign, local, out);
+  for (int r = 0; r < kPerStep; ++r)
+    for (int v = 0; v < kLocal; ++v) rows[r * kLocal + v] = out[r].v[v];
+}
+
 /// One NLP of the paper at one table speed. With `full` false it is the
 /// start problem: the nominal step only, objective (w_next - w*)^2 plus a
 /// 1e-6 regularisation toward `regularise` (fractions of the control ranges).
@@ -161,7 +171,6 @@ class PointNlp : public Ipopt::TNLP {
 
   bool eval_jac_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index m, Ipopt::Index, Ipopt::Index* rows,
                   Ipopt::Index* cols, Ipopt::Number* values) override {
-    using J = ceres::Jet<double, kLocal>;
     Ipopt::Index e = 0;
     for (std::size_t k = 0; k < steps_.size(); ++k) {
       const Ipopt::Index vars[kLocal] = {0, 1, static_cast<Ipopt::Index>(2 + 3 * k),
@@ -173,11 +182,9 @@ class PointNlp : public Ipopt::TNLP {
             cols[e] = vars[v];
           }
       } else {
-        J local[kLocal], out[kPerStep];
-        for (int v = 0; v < kLocal; ++v) local[v] = J(x[vars[v]], v);
-        step_constraints(config_, speed_, steps_[k], local, out);
-        for (int c = 0; c < kPerStep; ++c)
-          for (int v = 0; v < kLocal; ++v) values[e++] = out[c].v[v];
+        const double local[kLocal] = {x[vars[0]], x[vars[1]], x[vars[2]], x[vars[3]], x[vars[4]]};
+        step_jacobian(config_, speed_, steps_[k], local, values + e);
+        e += kPerStep * kLocal;
       }
     }
     if (full_) {
@@ -386,6 +393,24 @@ std::vector<NlpPoint> solve_all(const Config& config, const std::vector<double>&
 }
 
 }  // namespace
+
+std::array<double, 7> step_constraint_values(const Config& config, double speed, const std::array<int, 4>& sign,
+                                             const std::array<double, 5>& local) {
+  std::array<double, 7> out;
+  step_constraints(config, speed, sign, local.data(), out.data());
+  return out;
+}
+
+std::array<std::array<double, 5>, 7> step_constraint_jacobian(const Config& config, double speed,
+                                                              const std::array<int, 4>& sign,
+                                                              const std::array<double, 5>& local) {
+  double rows[kPerStep * kLocal];
+  step_jacobian(config, speed, sign, local.data(), rows);
+  std::array<std::array<double, 5>, 7> out;
+  for (int r = 0; r < kPerStep; ++r)
+    for (int v = 0; v < kLocal; ++v) out[static_cast<std::size_t>(r)][static_cast<std::size_t>(v)] = rows[r * kLocal + v];
+  return out;
+}
 
 NlpPoint solve_point(const Config& config, double speed, double target, const NlpOptions& options) {
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app = make_solver(options);

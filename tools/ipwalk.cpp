@@ -292,10 +292,12 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (compare_cmd->parsed()) {
-      std::optional<ControllerTable> extra;
-      if (!extra_table.empty()) {
-        extra = read_table(extra_table);
-        extra->check_limits(config.limits, extra_table);
+      // A .mat file gives each target its nearest column; a CSV or JSON
+      // table serves every target.
+      std::vector<ControllerTable> extra;
+      for (std::size_t k = 0; !extra_table.empty() && k < config.targets.size(); ++k) {
+        extra.push_back(read_table(extra_table, config.targets[k]));
+        extra.back().check_limits(config.limits, extra_table);
       }
       const std::vector<TargetComparison> result =
           compare(config, compare_options, extra, std::filesystem::path(extra_table).filename().string());

@@ -47,8 +47,11 @@ struct CompareOptions {
 MethodMeasure measure(const Config& config, const ControllerTable& table, double target, const std::string& method,
                       double design_seconds, const CompareOptions& options);
 
+/// Compares, per target of the config, the engine, the NLP and optionally a
+/// given table (`extra`, one per target in the config's order, e.g. the
+/// columns of a .mat file; empty for none).
 std::vector<TargetComparison> compare(const Config& config, const CompareOptions& options,
-                                      const std::optional<ControllerTable>& extra = std::nullopt,
+                                      const std::vector<ControllerTable>& extra = {},
                                       const std::string& extra_name = "table");
 
 nlohmann::json to_json(const TargetComparison& c);

@@ -20,6 +20,16 @@ namespace ipwalk {
 /// D_max, as signs (dl, dp, dphi, dw) in {-1, 0, +1}.
 std::vector<std::array<int, 4>> nlp_steps();
 
+/// The 7 constraints of one simulated step at its local variables
+/// (phi, p, w_minus, w_plus, w_next): 3 dynamics equalities (= 0, squared
+/// form) and the 4 no-fall margins (>= 0). `sign` picks the corner of D_max.
+std::array<double, 7> step_constraint_values(const Config& config, double speed, const std::array<int, 4>& sign,
+                                             const std::array<double, 5>& local);
+/// Their Jacobian (7 x 5), exactly as handed to Ipopt (ceres::Jet).
+std::array<std::array<double, 5>, 7> step_constraint_jacobian(const Config& config, double speed,
+                                                              const std::array<int, 4>& sign,
+                                                              const std::array<double, 5>& local);
+
 struct NlpOptions {
   double tolerance = 1e-6;      ///< Ipopt tol and constr_viol_tol (the paper's 1e-6)
   /// Worker processes for the grid points (0 = one per core). Processes, not
