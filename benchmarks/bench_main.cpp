@@ -10,6 +10,7 @@
 #include "ipwalk/interval.hpp"
 #include "ipwalk/io.hpp"
 #include "ipwalk/model.hpp"
+#include "ipwalk/nlp.hpp"
 #include "ipwalk/simulate.hpp"
 #include "ipwalk/verify.hpp"
 
@@ -97,5 +98,27 @@ void BM_DesignThree(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(design(c, {}));
 }
 BENCHMARK(BM_DesignThree)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+
+}  // namespace
+
+namespace {
+
+/// One grid point of the paper's NLP (both start stages, Ipopt), single process.
+void BM_NlpPoint(benchmark::State& state) {
+  const Config& c = code();
+  int k = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(solve_point(c, c.limits.speed_max * (k++ % 50) / 49.0, c.targets[1]));
+  }
+}
+BENCHMARK(BM_NlpPoint)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+/// A 50-point NLP table (worker processes: one per core); items = grid points.
+void BM_NlpTable(benchmark::State& state) {
+  const Config& c = code();
+  for (auto _ : state) benchmark::DoNotOptimize(design_nlp(c, c.targets[1], 50));
+  state.SetItemsProcessed(50 * state.iterations());
+}
+BENCHMARK(BM_NlpTable)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
 
 }  // namespace

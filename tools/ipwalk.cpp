@@ -49,7 +49,8 @@ void print_verify(const std::string& label, const VerifyReport& r, std::ostream&
   for (const auto& v : r.viable_set) out << " [" << fixed(v[0]) << ", " << fixed(v[1]) << "]";
   out << "\n  goal set: " << range_text(r.goal_set) << "\n  worst-case steps to the goal set: "
       << (r.max_steps_to_goal ? std::to_string(*r.max_steps_to_goal) : std::string("none (some speeds never arrive)"))
-      << "\n  paper's check (eq. 17): Lyapunov decrease proved outside " << range_text(r.lyapunov_goal_set) << "\n";
+      << "\n  paper's notion (eq. 17): Lyapunov decrease proved everywhere outside " << range_text(r.lyapunov_goal_set)
+      << "\n";
   const std::size_t shown = std::min<std::size_t>(r.counterexamples.size(), 3);
   for (std::size_t i = 0; i < shown; ++i) {
     const Counterexample& c = r.counterexamples[i];
