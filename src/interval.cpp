@@ -72,10 +72,6 @@ AnglePiece prepare_piece(const Interval& step_angle, const Interval& leg_length,
   return piece;
 }
 
-PieceSwing swing_down(double speed, const AnglePiece& piece) {
-  return {swing_down(DualInterval(point(speed)), piece.over), swing_down(point(speed), piece.center)};
-}
-
 namespace {
 
 bool finite(const Interval& x) { return std::isfinite(x.lower()) && std::isfinite(x.upper()); }
@@ -93,6 +89,12 @@ Interval tight(const Interval& at_center, const DualInterval& over, const AngleP
 
 }  // namespace
 
+PieceSwing swing_down(double speed, const AnglePiece& piece) {
+  PieceSwing s{swing_down(DualInterval(point(speed)), piece.over), swing_down(point(speed), piece.center), {}};
+  s.flight_early = tight(flight_early_margin(s.center, piece.center), flight_early_margin(s.over, piece.over), piece);
+  return s;
+}
+
 // Hot loop of the engine and the verifier: inline the interval and Jet
 // arithmetic into it (GCC's flatten), which roughly halves its cost.
 [[gnu::flatten]] StepEnclosure enclose_step_corners(const PieceSwing& slow, const PieceSwing& fast,
@@ -103,34 +105,39 @@ Interval tight(const Interval& at_center, const DualInterval& over, const AngleP
   // both; heel_strike rises with speed and falls with push-off. So each bound
   // is attained at one of the four (speed, push-off) corners, and enclosing
   // each quantity over (phi, l) there encloses it over the box.
+  // Only what each corner bounds is evaluated: eq. 2 at both, eq. 3 and the
+  // eq. 6 margins at both, eq. 5 at the two mixed corners; eq. 4 does not
+  // depend on push-off and comes with the swings.
   const Interval p_lo = point(push_off.lower()), p_hi = point(push_off.upper());
-  const Step<DualInterval> low_over = step_from_swing(slow.over, p_lo, piece.over);
-  const Step<Interval> low_center = step_from_swing(slow.center, p_lo, piece.center);
-  const Step<DualInterval> high_over = step_from_swing(fast.over, p_hi, piece.over);
-  const Step<Interval> high_center = step_from_swing(fast.center, p_hi, piece.center);
-  const auto low = [&](std::size_t m) { return tight(low_center.margins[m], low_over.margins[m], piece); };
-  const auto high = [&](std::size_t m) { return tight(high_center.margins[m], high_over.margins[m], piece); };
+  const DualInterval plus_low_over = speed_after_strike(slow.over, p_lo, piece.over);
+  const Interval plus_low_center = speed_after_strike(slow.center, p_lo, piece.center);
+  const DualInterval plus_high_over = speed_after_strike(fast.over, p_hi, piece.over);
+  const Interval plus_high_center = speed_after_strike(fast.center, p_hi, piece.center);
 
   constexpr auto fe = static_cast<std::size_t>(FailureMode::flight_early);
   constexpr auto hs = static_cast<std::size_t>(FailureMode::heel_strike);
   constexpr auto fl = static_cast<std::size_t>(FailureMode::flight_late);
   constexpr auto fb = static_cast<std::size_t>(FailureMode::fall_back);
   StepEnclosure e;
-  e.margin_lo[fe] = high(fe).lower();
-  e.margin_hi[fe] = low(fe).upper();
+  e.margin_lo[fe] = fast.flight_early.lower();
+  e.margin_hi[fe] = slow.flight_early.upper();
   e.margin_lo[hs] = tight(heel_strike_margin(slow.center, p_hi, piece.center),
                           heel_strike_margin(slow.over, p_hi, piece.over), piece).lower();
   e.margin_hi[hs] = tight(heel_strike_margin(fast.center, p_lo, piece.center),
                           heel_strike_margin(fast.over, p_lo, piece.over), piece).upper();
-  e.margin_lo[fl] = high(fl).lower();
-  e.margin_hi[fl] = low(fl).upper();
-  e.margin_lo[fb] = low(fb).lower();
-  e.margin_hi[fb] = high(fb).upper();
+  e.margin_lo[fl] = tight(flight_late_margin(plus_high_center, piece.center), flight_late_margin(plus_high_over, piece.over),
+                          piece).lower();
+  e.margin_hi[fl] = tight(flight_late_margin(plus_low_center, piece.center), flight_late_margin(plus_low_over, piece.over),
+                          piece).upper();
+  e.margin_lo[fb] = tight(fall_back_margin(plus_low_center, piece.center), fall_back_margin(plus_low_over, piece.over),
+                          piece).lower();
+  e.margin_hi[fb] = tight(fall_back_margin(plus_high_center, piece.center), fall_back_margin(plus_high_over, piece.over),
+                          piece).upper();
   if (e.margin_hi[fb] > 0.0) {
-    const Interval next_high = tight(high_center.speed_next, high_over.speed_next, piece);
+    const Interval next_high = tight(swing_up(plus_high_center, piece.center), swing_up(plus_high_over, piece.over), piece);
     // At the slow corner the radicand may be negative where that corner itself
     // falls back; every fall-free point is then still above 0.
-    const Interval next_low = tight(low_center.speed_next, low_over.speed_next, piece);
+    const Interval next_low = tight(swing_up(plus_low_center, piece.center), swing_up(plus_low_over, piece.over), piece);
     if (!boost::numeric::empty(next_high)) {
       e.next_lo = boost::numeric::empty(next_low) ? 0.0 : next_low.lower();
       e.next_hi = next_high.upper();

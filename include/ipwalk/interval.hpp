@@ -180,6 +180,7 @@ AnglePiece prepare_piece(const Interval& step_angle, const Interval& leg_length,
 struct PieceSwing {
   Swing<DualInterval> over;
   Swing<Interval> center;
+  Interval flight_early;  ///< eq. 4's margin at this speed over the piece (no push-off in it)
 };
 PieceSwing swing_down(double speed, const AnglePiece& piece);
 

@@ -166,24 +166,45 @@ T speed_after_strike(const Swing<T>& swing, const P& push_off, const StepGeometr
   return swing.speed_unpowered + push_off * geometry.push_gain;  // eq. 2
 }
 
+/// Speed at the next mid-stance after swinging up (eq. 3); meaningless where
+/// the fall_back margin is not positive.
+template <typename T>
+T swing_up(const T& speed_plus, const StepGeometry<T>& geometry) {
+  using std::sqrt;
+  return sqrt(speed_plus * speed_plus - geometry.drop);  // eq. 3
+}
+
+/// The leg must stay loaded before push-off (eq. 4).
+template <typename T>
+T flight_early_margin(const Swing<T>& swing, const StepGeometry<T>& geometry) {
+  return geometry.flight_limit - swing.speed_minus;  // eq. 4
+}
+/// ... and after heel-strike (eq. 6, upper).
+template <typename T>
+T flight_late_margin(const T& speed_plus, const StepGeometry<T>& geometry) {
+  return geometry.flight_limit - speed_plus;  // eq. 6, upper
+}
+/// The new stance must reach the next mid-stance (eq. 6, lower).
+template <typename T>
+T fall_back_margin(const T& speed_plus, const StepGeometry<T>& geometry) {
+  return speed_plus - geometry.fall_back_limit;  // eq. 6, lower
+}
+
 /// The four signed failure margins (positive = safe), in FailureMode order,
 /// from the speeds before push-off and after heel-strike.
 template <typename T, typename P = T>
 std::array<T, kFailureModeCount> failure_margins(const Swing<T>& swing, const T& speed_plus, const P& push_off,
                                                  const StepGeometry<T>& geometry) {
-  return {geometry.flight_limit - swing.speed_minus,      // eq. 4
-          heel_strike_margin(swing, push_off, geometry),  // eq. 5
-          geometry.flight_limit - speed_plus,             // eq. 6, upper
-          speed_plus - geometry.fall_back_limit};         // eq. 6, lower
+  return {flight_early_margin(swing, geometry), heel_strike_margin(swing, push_off, geometry),
+          flight_late_margin(speed_plus, geometry), fall_back_margin(speed_plus, geometry)};
 }
 
 /// The rest of the step from the swing-down.
 template <typename T, typename P = T>
 Step<T> step_from_swing(const Swing<T>& swing, const P& push_off, const StepGeometry<T>& geometry) {
-  using std::sqrt;
   const T speed_plus = speed_after_strike(swing, push_off, geometry);  // eq. 2
-  const T speed_next = sqrt(speed_plus * speed_plus - geometry.drop);  // eq. 3
-  return Step<T>{swing.speed_minus, speed_plus, speed_next, failure_margins(swing, speed_plus, push_off, geometry)};
+  return Step<T>{swing.speed_minus, speed_plus, swing_up(speed_plus, geometry),
+                 failure_margins(swing, speed_plus, push_off, geometry)};
 }
 
 /// One step with the given true speed and applied push-off, on a geometry
