@@ -11,7 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <ceres/jet.h>
+#include <ceres/ceres.h>
 #include <coin/IpIpoptApplication.hpp>
 #include <coin/IpSolveStatistics.hpp>
 #include <coin/IpTNLP.hpp>
@@ -275,6 +275,45 @@ Ipopt::SmartPtr<Ipopt::IpoptApplication> make_solver(const NlpOptions& options) 
   return app;
 }
 
+/// The start problem's residuals: (w_next - w*) on the undisturbed step and
+/// the 1e-6 regularisation toward `regularise` (as 1e-3 x normalised offsets).
+struct StartResiduals {
+  Config config;
+  double speed, target;
+  std::array<double, 2> regularise;  ///< (phi, p)
+  template <typename T>
+  bool operator()(const T* x, T* r) const {  // x = (phi, p)
+    using std::sqrt;
+    const StepGeometry<T> g = step_geometry(x[0], T(config.walker.leg_length), config.walker);
+    const T plus = speed_after_strike(swing_down(T(speed), g), x[1], g);
+    const T radicand = plus * plus - g.drop;  // eq. 3 kept off 0 where the step would fall back
+    r[0] = (radicand > T(1e-12) ? swing_up(plus, g) : sqrt(T(1e-12))) - T(target);
+    r[1] = 1e-3 * (x[0] - regularise[0]) / config.limits.step_angle_max;
+    r[2] = 1e-3 * (x[1] - regularise[1]) / config.limits.push_off_max;
+    return true;
+  }
+};
+
+std::array<double, 2> start_control(const Config& config, double speed, double target, std::array<double, 2> regularise) {
+  double x[2] = {regularise[0], regularise[1]};
+  ceres::Problem problem;
+  problem.AddResidualBlock(new ceres::AutoDiffCostFunction<StartResiduals, 3, 2>(
+                               new StartResiduals{config, speed, target, regularise}),
+                           nullptr, x);
+  problem.SetParameterLowerBound(x, 0, 0.0);
+  problem.SetParameterUpperBound(x, 0, config.limits.step_angle_max);
+  problem.SetParameterLowerBound(x, 1, 0.0);
+  problem.SetParameterUpperBound(x, 1, config.limits.push_off_max);
+  ceres::Solver::Options options;
+  options.linear_solver_type = ceres::DENSE_QR;
+  options.max_num_iterations = 100;
+  options.function_tolerance = 1e-14;
+  options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, &problem, &summary);
+  return {x[0], x[1]};
+}
+
 NlpPoint solve_with(Ipopt::IpoptApplication* app, const Config& config, double speed, double target,
                     const NlpOptions& options) {
   const auto start = Clock::now();
@@ -282,14 +321,20 @@ NlpPoint solve_with(Ipopt::IpoptApplication* app, const Config& config, double s
   point.speed = speed;
   for (const auto& regularise : options.starts) {
     ++point.attempts;
-    // Stage 1: the undisturbed single-step problem, from the regularisation target.
+    // Stage 1: the undisturbed single-step problem, from the regularisation
+    // target. Its bound-constrained least-squares form is solved with Ceres
+    // (a tenth of an Ipopt solve); where that start would fall on the
+    // nominal step, Ipopt solves it with the no-fall constraints.
     const std::array<double, 2> mid = {regularise[0] * config.limits.step_angle_max,
                                        regularise[1] * config.limits.push_off_max};
-    Ipopt::SmartPtr<PointNlp> first = new PointNlp(config, speed, target, false, regularise, mid);
-    app->OptimizeTNLP(Ipopt::GetRawPtr(first));
-    if (Ipopt::IsValid(app->Statistics())) point.iterations += app->Statistics()->IterationCount();
-    const std::array<double, 2> from =
-        first->status() == Ipopt::SUCCESS ? std::array<double, 2>{first->solution()[0], first->solution()[1]} : mid;
+    std::array<double, 2> from = start_control(config, speed, target, mid);
+    if (first_failure(step(speed, from[1], from[0], config.walker.leg_length, config.walker))) {
+      Ipopt::SmartPtr<PointNlp> first = new PointNlp(config, speed, target, false, regularise, mid);
+      app->OptimizeTNLP(Ipopt::GetRawPtr(first));
+      if (Ipopt::IsValid(app->Statistics())) point.iterations += app->Statistics()->IterationCount();
+      if (first->status() == Ipopt::SUCCESS) from = {first->solution()[0], first->solution()[1]};
+      else from = mid;
+    }
     // Stage 2: the robust problem from there.
     Ipopt::SmartPtr<PointNlp> full = new PointNlp(config, speed, target, true, regularise, from);
     app->OptimizeTNLP(Ipopt::GetRawPtr(full));
