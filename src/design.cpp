@@ -36,12 +36,19 @@ ControllerTable make_table(const std::vector<double>& nodes, const std::vector<C
   return ControllerTable(nodes, p, phi, "designed table");
 }
 
+/// A cell the design must still fix: not proved fall-free, not viable, or
+/// (once everything is safe) not proved to reach the goal set.
+bool trouble(const VerifyReport& r, const CellResult& c) {
+  if (c.status != CellStatus::safe || !c.viable) return true;
+  return r.certified && !c.steps_to_goal;
+}
+
 /// Measured-speed windows in which the table's controls decide a trouble
-/// cell (not proved fall-free, or not viable): [lo - dw, hi + dw].
+/// cell: [lo - dw, hi + dw].
 std::vector<std::array<double, 2>> trouble_windows(const VerifyReport& r, double dw) {
   std::vector<std::array<double, 2>> windows;
   for (const CellResult& c : r.cells) {
-    if (c.status == CellStatus::safe && c.viable) continue;
+    if (!trouble(r, c)) continue;
     const double lo = c.lo - dw, hi = c.hi + dw;
     if (!windows.empty() && lo <= windows.back()[1]) {
       windows.back()[1] = std::max(windows.back()[1], hi);
@@ -57,10 +64,23 @@ bool node_touches(const std::vector<double>& nodes, std::size_t k, const std::ve
   return std::any_of(windows.begin(), windows.end(), [&](const auto& w) { return w[0] < hi && w[1] > lo; });
 }
 
-std::size_t trouble_count(const VerifyReport& r) {
-  return static_cast<std::size_t>(std::count_if(r.cells.begin(), r.cells.end(),
-                                                [](const CellResult& c) { return c.status != CellStatus::safe || !c.viable; }));
+/// What the design wants, in order: certified, then every speed proved to
+/// reach the goal, then fewer trouble cells, then fewer worst-case steps,
+/// then a narrower goal set.
+bool better_certificate(const VerifyReport& a, const VerifyReport& b) {
+  if (a.certified != b.certified) return a.certified;
+  const bool arrives_a = a.max_steps_to_goal.has_value(), arrives_b = b.max_steps_to_goal.has_value();
+  if (arrives_a != arrives_b) return arrives_a;
+  const auto count = [](const VerifyReport& r) {
+    return std::count_if(r.cells.begin(), r.cells.end(), [&](const CellResult& c) { return trouble(r, c); });
+  };
+  if (count(a) != count(b)) return count(a) < count(b);
+  if (arrives_a && *a.max_steps_to_goal != *b.max_steps_to_goal) return *a.max_steps_to_goal < *b.max_steps_to_goal;
+  const auto width = [](const VerifyReport& r) { return r.goal_set ? (*r.goal_set)[1] - (*r.goal_set)[0] : 1e300; };
+  return width(a) < width(b);
 }
+
+bool done(const VerifyReport& r) { return r.certified && r.max_steps_to_goal.has_value(); }
 
 std::string why_not(const VerifyReport& r) {
   std::size_t fails = 0, unknown = 0, not_viable = 0;
@@ -133,31 +153,38 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
       }
       ControllerTable table = make_table(nodes, controls);
       VerifyReport cert = verify(config, table, target, round_options);
-      if (!cert.certified && options.refine) {
-        // Fall back, per node, to the engine's control where trouble lies.
+      if (!done(cert) && options.refine) {
+        // Fall back, per node, to the engine's control where trouble lies;
+        // keep whichever table has the better certificate.
         const auto windows = trouble_windows(cert, config.disturbance.speed);
+        std::vector<Control<double>> fallback = controls;
+        std::vector<bool> still_refined = refined;
         bool changed = false;
         for (std::size_t k = 0; k < nodes.size(); ++k) {
           if (refined[k] && node_touches(nodes, k, windows)) {
-            controls[k] = engine.node_controls[k];
-            refined[k] = false;
+            fallback[k] = engine.node_controls[k];
+            still_refined[k] = false;
             changed = true;
           }
         }
         if (changed) {
-          table = make_table(nodes, controls);
-          cert = verify(config, table, target, round_options);
+          ControllerTable other = make_table(nodes, fallback);
+          VerifyReport other_cert = verify(config, other, target, round_options);
+          if (better_certificate(other_cert, cert)) {
+            table = std::move(other);
+            cert = std::move(other_cert);
+            refined = still_refined;
+          }
         }
       }
       DesignedController candidate{controller_name(config, target), target, table, cert, points, 0, 0, "", 0.0};
       candidate.inserted_points = static_cast<int>(nodes.size()) - points;
       candidate.refined_nodes = static_cast<int>(std::count(refined.begin(), refined.end(), true));
-      const bool better = !best || (cert.certified && !best->certificate.certified) ||
-                          (cert.certified == best->certificate.certified && trouble_count(cert) < trouble_count(best->certificate));
-      if (better) best = candidate;
+      if (!best || better_certificate(cert, best->certificate)) best = candidate;
       say(candidate.name + ": round " + std::to_string(round) + ", " + std::to_string(nodes.size()) + " nodes, " +
-          (cert.certified ? std::string("certified") : why_not(cert)));
-      if (cert.certified) break;
+          (cert.certified ? std::string(done(cert) ? "certified" : "certified, some speeds not proved to arrive")
+                          : why_not(cert)));
+      if (done(cert) || static_cast<int>(nodes.size()) >= options.max_points) break;
       // Add nodes where the controller bends: the midpoint of every segment
       // that decides a trouble cell.
       const auto windows = trouble_windows(cert, config.disturbance.speed);

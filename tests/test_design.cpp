@@ -23,6 +23,7 @@ TEST(Design, EveryTargetIsCertifiedAndTheTablesVerifyAgain) {
   ASSERT_EQ(report.controllers.size(), c.targets.size());
   for (const DesignedController& d : report.controllers) {
     EXPECT_TRUE(d.certificate.certified) << d.name << ": " << d.note;
+    EXPECT_TRUE(d.certificate.max_steps_to_goal.has_value()) << d.name << ": every speed reaches the goal";
     EXPECT_GE(static_cast<int>(d.table.size()), c.table_points);
     // The exported table is the certified one: an independent verification
     // (other seed, other thread count) agrees.
@@ -39,6 +40,25 @@ TEST(Design, EveryTargetIsCertifiedAndTheTablesVerifyAgain) {
     const SimulationReport sim = simulate(c, d.table, {200, 200, 3, 0});
     EXPECT_EQ(sim.falls, 0) << d.name;
   }
+}
+
+TEST(Design, InsertsNodesWhereFewEvenNodesCannotBeCertified) {
+  const Config c = coarse(load_config(testing::source_path("grids/ranger-code.yaml")));
+  DesignOptions o;
+  o.points = 5;  // far too few for these controllers
+  const DesignReport report = design(c, {}, o);
+  int inserted = 0;
+  for (const DesignedController& d : report.controllers) {
+    EXPECT_TRUE(d.certificate.certified) << d.name << ": " << d.note;
+    EXPECT_TRUE(d.certificate.max_steps_to_goal.has_value()) << d.name;
+    EXPECT_EQ(static_cast<int>(d.table.size()), d.even_points + d.inserted_points);
+    inserted += d.inserted_points;
+    // The exported table is the one the certificate is about.
+    VerifyOptions v;
+    v.cells = c.verify_cells;
+    EXPECT_TRUE(verify(c, d.table, d.target, v).certified) << d.name;
+  }
+  EXPECT_GT(inserted, 0);
 }
 
 TEST(Design, ResultDoesNotDependOnThreadCount) {

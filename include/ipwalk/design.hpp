@@ -20,7 +20,8 @@ namespace ipwalk {
 struct DesignOptions {
   std::optional<int> points;  ///< even table nodes (default: config.table_points)
   bool refine = true;         ///< Ceres refinement of each node (eq. 16)
-  int max_rounds = 6;         ///< node-insertion rounds before giving up on a target
+  int max_rounds = 4;         ///< node-insertion rounds before giving up on a target
+  int max_points = 400;       ///< no more nodes than this per table
   int threads = 0;            ///< 0 = all cores; the result does not depend on it
   VerifyOptions verify;       ///< cells default to config.verify_cells
 };
