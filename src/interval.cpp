@@ -134,13 +134,20 @@ PieceSwing swing_down(double speed, const AnglePiece& piece) {
   e.margin_hi[fb] = tight(fall_back_margin(plus_high_center, piece.center), fall_back_margin(plus_high_over, piece.over),
                           piece).upper();
   if (e.margin_hi[fb] > 0.0) {
+    // Every fall-free point has w_plus above the fall-back limit, where eq. 3
+    // rises with w_plus, so the fast, strong corner bounds it from above...
     const Interval next_high = tight(swing_up(plus_high_center, piece.center), swing_up(plus_high_over, piece.over), piece);
-    // At the slow corner the radicand may be negative where that corner itself
-    // falls back; every fall-free point is then still above 0.
-    const Interval next_low = tight(swing_up(plus_low_center, piece.center), swing_up(plus_low_over, piece.over), piece);
     if (!boost::numeric::empty(next_high)) {
-      e.next_lo = boost::numeric::empty(next_low) ? 0.0 : next_low.lower();
       e.next_hi = next_high.upper();
+      // ... and the slow, weak corner from below only where that corner is
+      // itself above the fall-back limit: below it, w_plus may even be
+      // negative and its square large, and fall-free points come as close
+      // to w_next = 0 as they like.
+      e.next_lo = 0.0;
+      if (e.margin_lo[fb] > 0.0) {
+        const Interval next_low = tight(swing_up(plus_low_center, piece.center), swing_up(plus_low_over, piece.over), piece);
+        if (!boost::numeric::empty(next_low)) e.next_lo = next_low.lower();
+      }
     }
   }
   return e;

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+
+#include "ipwalk/io.hpp"
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -63,6 +65,25 @@ TEST(Cli, SimulateReportsFallsByMode) {
     EXPECT_TRUE(j.contains(key)) << key;
   EXPECT_EQ(j["runs"], 100);
   EXPECT_GT(j["falls_by_mode"]["heel_strike"].get<int>(), 0);
+}
+
+TEST(Cli, ReadsMatlabTablesAndPicksTheNearestTarget) {
+  ipwalk::MatTables t;
+  t.speeds = {0.0, 1.0, 2.5573423705088847};
+  t.targets = {0.64, 1.28};
+  t.push_off = {{6.0, 6.0, 6.0}, {12.5, 12.5, 12.5}};  // the second column breaks the push-off limit
+  t.step_angle = {{0.3, 0.3, 0.3}, {0.3, 0.3, 0.3}};
+  const std::string mat = temp("tables.mat", "");
+  ipwalk::write_mat(mat, t);
+  CommandResult r = run("simulate " + src("grids/ranger-paper.yaml") + " " + mat + " --target 0.6 --runs 10 --steps 10");
+  EXPECT_EQ(r.code, 0) << r.output;
+  // --target near the second column selects it, and its bad value is named.
+  r = run("simulate " + src("grids/ranger-paper.yaml") + " " + mat + " --target 1.3 --runs 10 --steps 10");
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("push_off_max"), std::string::npos) << r.output;
+  r = run("verify " + src("grids/ranger-paper.yaml") + " " + mat + " --target 0.64 --cells 50");
+  EXPECT_EQ(r.code, 1) << r.output;  // runs, and the constant column is not certified
+  EXPECT_NE(r.output.find("NOT CERTIFIED"), std::string::npos) << r.output;
 }
 
 TEST(Cli, BadInputGivesAClearErrorAndExitCode2) {

@@ -46,11 +46,14 @@ RandomBox random_box(std::mt19937_64& rng) {
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   // Widths from tiny to wide, on log scale; angles may dip below 0.
   const auto width = [&](double max) { return max * std::pow(10.0, -4.0 * unit(rng)); };
-  const double w0 = 2.6 * unit(rng), p0 = -1.0 + 14.0 * unit(rng), a0 = -0.06 + 0.62 * unit(rng),
+  // One box in five has strongly negative push-offs, where the post-strike
+  // speed can turn negative at a corner (a case monotonicity must not fake).
+  const double p0 = unit(rng) < 0.2 ? -30.0 * unit(rng) : -1.0 + 14.0 * unit(rng);
+  const double w0 = 2.6 * unit(rng), a0 = -0.06 + 0.62 * unit(rng),
                l0 = 0.9 + 0.12 * unit(rng);
   RandomBox r;
   r.lo = {w0, p0, a0, l0};
-  r.hi = {w0 + width(0.4), p0 + width(2.0), a0 + width(0.1), l0 + width(0.1)};
+  r.hi = {w0 + width(0.4), p0 + width(p0 < -1.0 ? 30.0 : 2.0), a0 + width(0.1), l0 + width(0.1)};
   r.box = StepBox{Interval(r.lo[0], r.hi[0]), Interval(r.lo[1], r.hi[1]), Interval(r.lo[2], r.hi[2]),
                   Interval(r.lo[3], r.hi[3])};
   return r;
@@ -143,6 +146,23 @@ TEST(EncloseStep, CornerEvaluationIsTighterThanNaturalExtension) {
   EXPECT_LT(tight.next_hi - tight.next_lo, 0.8 * boost::numeric::width(natural.speed_next));
   const auto truth = sampled_range(box);
   EXPECT_LT(tight.next_hi - tight.next_lo, 1.1 * (truth[1] - truth[0]));
+}
+
+// A box whose slow, weak corner pushes the post-strike speed negative: the
+// radicand of eq. 3 is positive there again, but that corner is no bound for
+// the fall-free points just above the fall-back limit, whose next speed is
+// near 0. The enclosure must still contain them.
+TEST(EncloseStep, NegativeSpeedAfterStrikeDoesNotFakeALowerBound) {
+  const StepBox box{Interval(0.0, 1.0), Interval(-30.0, 5.0), Interval(0.30, 0.31), Interval(0.95, 0.96)};
+  const StepEnclosure e = enclose_step(box, kRanger);
+  double least = std::numeric_limits<double>::infinity();
+  for (int i = 0; i <= 200; ++i)
+    for (int j = 0; j <= 400; ++j) {
+      const Step<double> s = step(1.0 * i / 200, -30.0 + 35.0 * j / 400, 0.305, 0.955, kRanger);
+      if (!first_failure(s)) least = std::min(least, s.speed_next);
+    }
+  ASSERT_LT(least, 0.2);  // such points exist
+  EXPECT_LE(e.next_lo, least);
 }
 
 TEST(EncloseStep, NegativeAnglesAreNeverProvedSafe) {
