@@ -44,6 +44,23 @@ void print_verify(const std::string& label, const VerifyReport& r, std::ostream&
       << " rad/s\n"
       << "  proved fall-free " << fixed(100 * r.safe_fraction, 1) << " %, refuted " << fixed(100 * r.fails_fraction, 1)
       << " %, unknown " << fixed(100 * r.unknown_fraction, 1) << " % of the speed range\n";
+  // Where the proof fails, as speed ranges (the first few).
+  std::vector<Range> refuted, unknown;
+  for (const CellResult& c : r.cells) {
+    std::vector<Range>* runs = c.status == CellStatus::fails ? &refuted : c.status == CellStatus::unknown ? &unknown : nullptr;
+    if (!runs) continue;
+    if (!runs->empty() && runs->back()[1] == c.lo) runs->back()[1] = c.hi;
+    else runs->push_back({c.lo, c.hi});
+  }
+  for (const auto& [what, runs] : {std::pair<const char*, const std::vector<Range>*>{"refuted on", &refuted},
+                                    {"unproved on", &unknown}}) {
+    if (runs->empty()) continue;
+    out << "  " << what;
+    for (std::size_t i = 0; i < std::min<std::size_t>(runs->size(), 5); ++i)
+      out << " [" << fixed((*runs)[i][0]) << ", " << fixed((*runs)[i][1]) << "]";
+    if (runs->size() > 5) out << " and " << runs->size() - 5 << " more ranges";
+    out << " rad/s\n";
+  }
   out << "  viable set:";
   if (r.viable_set.empty()) out << " empty";
   for (const auto& v : r.viable_set) out << " [" << fixed(v[0]) << ", " << fixed(v[1]) << "]";
