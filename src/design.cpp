@@ -138,8 +138,18 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
     const auto target_start = Clock::now();
     std::vector<double> nodes = even_nodes(config.limits.speed_max, points);
     std::optional<DesignedController> best;
+    std::string engine_note;
+    int stalled = 0;  // rounds in a row without a better certificate
     for (int round = 0; round <= options.max_rounds; ++round) {
       const EngineDesign engine = extract_controller(model, transitions, target, nodes);
+      // Where the engine finds no goal set or leaves measured speeds without
+      // a robust control, the table cannot be certified by adding nodes.
+      const bool engine_cannot =
+          !engine.goal || std::any_of(engine.viable.begin(), engine.viable.end(), [](bool v) { return !v; });
+      if (engine_cannot && round == 0) {
+        engine_note = !engine.goal ? "the engine finds no robust invariant goal set around the target"
+                                   : "the engine finds speeds from which no control stays robustly safe";
+      }
       std::vector<Control<double>> controls = engine.node_controls;
       std::vector<bool> refined(nodes.size(), false);
       if (options.refine) {
@@ -180,11 +190,16 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
       DesignedController candidate{controller_name(config, target), target, table, cert, points, 0, 0, "", 0.0};
       candidate.inserted_points = static_cast<int>(nodes.size()) - points;
       candidate.refined_nodes = static_cast<int>(std::count(refined.begin(), refined.end(), true));
-      if (!best || better_certificate(cert, best->certificate)) best = candidate;
+      const bool improved = !best || better_certificate(cert, best->certificate);
+      if (improved) best = candidate;
+      stalled = improved ? 0 : stalled + 1;
       say(candidate.name + ": round " + std::to_string(round) + ", " + std::to_string(nodes.size()) + " nodes, " +
           (cert.certified ? std::string(done(cert) ? "certified" : "certified, some speeds not proved to arrive")
                           : why_not(cert)));
-      if (done(cert) || static_cast<int>(nodes.size()) >= options.max_points) break;
+      // Stop when certified, after two rounds without improvement, where the
+      // engine itself holds nothing (more nodes will not help), or at the
+      // node budget.
+      if (done(cert) || stalled >= 2 || engine_cannot) break;
       // Add nodes where the controller bends: the midpoint of every segment
       // that decides a trouble cell.
       const auto windows = trouble_windows(cert, config.disturbance.speed);
@@ -196,14 +211,14 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
         if (std::any_of(windows.begin(), windows.end(), [&](const auto& w) { return w[0] < b && w[1] > a; }))
           added.push_back(0.5 * (a + b));
       }
-      if (added.empty()) break;
+      if (added.empty() || nodes.size() + added.size() > static_cast<std::size_t>(options.max_points)) break;
       nodes.insert(nodes.end(), added.begin(), added.end());
       std::sort(nodes.begin(), nodes.end());
     }
     DesignedController result = *best;
     if (!result.certificate.certified) {
       result.certificate = verify(config, result.table, target, verify_options);  // with counterexamples
-      result.note = "not certified: " + why_not(result.certificate);
+      result.note = "not certified: " + why_not(result.certificate) + (engine_note.empty() ? "" : "; " + engine_note);
     }
     result.seconds = since(target_start);
     report.controllers.push_back(std::move(result));
