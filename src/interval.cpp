@@ -68,6 +68,8 @@ AnglePiece prepare_piece(const Interval& step_angle, const Interval& leg_length,
   piece.center = step_geometry(point(angle_mid), point(leg_mid), walker);
   piece.angle_offset = step_angle - point(angle_mid);
   piece.leg_offset = leg_length - point(leg_mid);
+  piece.step_angle = step_angle;
+  piece.leg_length = leg_length;
   piece.monotone = monotone_angle(step_angle);
   return piece;
 }
@@ -155,32 +157,27 @@ PieceSwing swing_down(double speed, const AnglePiece& piece) {
 
 namespace {
 
-StepEnclosure enclose_piece(const Interval& speed, const Interval& push_off, const Interval& step_angle,
-                            const Interval& leg_length, const Walker& walker, int depth_left) {
-  StepEnclosure e;
-  if (monotone_angle(step_angle)) {
-    const AnglePiece piece = prepare_piece(step_angle, leg_length, walker);
-    e = enclose_step_corners(swing_down(speed.lower(), piece), swing_down(speed.upper(), piece), push_off, piece);
-  } else {
-    e = enclose_natural(speed, push_off, step_geometry(step_angle, leg_length, walker));
-  }
+StepEnclosure enclose_piece(const Interval& speed, const Interval& push_off, const AnglePiece& piece,
+                            const Walker& walker, int depth_left) {
+  const StepEnclosure e =
+      piece.monotone
+          ? enclose_step_corners(swing_down(speed.lower(), piece), swing_down(speed.upper(), piece), push_off, piece)
+          : enclose_natural(speed, push_off, step_geometry(piece.step_angle, piece.leg_length, walker));
   bool undecided = false;
   for (FailureMode mode : kFailureModes) undecided |= e.status(mode) == ModeStatus::undecided;
   if (!undecided || e.falls() || depth_left <= 0) return e;
 
   // Bisect the relatively wider of step angle and leg length.
-  const double angle_rel = boost::numeric::width(step_angle) / std::max(1e-12, std::abs(boost::numeric::median(step_angle)));
-  const double leg_rel = boost::numeric::width(leg_length) / std::max(1e-12, std::abs(boost::numeric::median(leg_length)));
-  StepEnclosure out;
-  if (angle_rel >= leg_rel) {
-    const auto [a, b] = boost::numeric::bisect(step_angle);
-    out = enclose_piece(speed, push_off, a, leg_length, walker, depth_left - 1);
-    out.merge(enclose_piece(speed, push_off, b, leg_length, walker, depth_left - 1));
-  } else {
-    const auto [a, b] = boost::numeric::bisect(leg_length);
-    out = enclose_piece(speed, push_off, step_angle, a, walker, depth_left - 1);
-    out.merge(enclose_piece(speed, push_off, step_angle, b, walker, depth_left - 1));
-  }
+  const Interval& angle = piece.step_angle;
+  const Interval& leg = piece.leg_length;
+  const double angle_rel = boost::numeric::width(angle) / std::max(1e-12, std::abs(boost::numeric::median(angle)));
+  const double leg_rel = boost::numeric::width(leg) / std::max(1e-12, std::abs(boost::numeric::median(leg)));
+  const bool split_angle = angle_rel >= leg_rel;
+  const auto [a, b] = boost::numeric::bisect(split_angle ? angle : leg);
+  StepEnclosure out = enclose_piece(speed, push_off, prepare_piece(split_angle ? a : angle, split_angle ? leg : a, walker),
+                                    walker, depth_left - 1);
+  out.merge(enclose_piece(speed, push_off, prepare_piece(split_angle ? b : angle, split_angle ? leg : b, walker), walker,
+                          depth_left - 1));
   return out;
 }
 
@@ -194,17 +191,27 @@ Interval piece(const Interval& x, int k, int n) {
 
 }  // namespace
 
-StepEnclosure enclose_step(const StepBox& box, const Walker& walker, const EnclosureOptions& options) {
+PreparedControls prepare_controls(const Interval& push_off, const Interval& step_angle, const Interval& leg_length,
+                                  const Walker& walker, const EnclosureOptions& options) {
   const int angle_pieces = std::max(1, options.angle_pieces);
   const int leg_pieces = std::max(1, options.leg_pieces);
-  StepEnclosure out;
-  for (int a = 0; a < angle_pieces; ++a) {
-    for (int b = 0; b < leg_pieces; ++b) {
-      out.merge(enclose_piece(box.speed, box.push_off, piece(box.step_angle, a, angle_pieces),
-                              piece(box.leg_length, b, leg_pieces), walker, options.max_depth));
-    }
-  }
+  PreparedControls out{push_off, {}};
+  for (int a = 0; a < angle_pieces; ++a)
+    for (int b = 0; b < leg_pieces; ++b)
+      out.pieces.push_back(prepare_piece(piece(step_angle, a, angle_pieces), piece(leg_length, b, leg_pieces), walker));
   return out;
+}
+
+StepEnclosure enclose_step(const Interval& speed, const PreparedControls& controls, const Walker& walker,
+                           const EnclosureOptions& options) {
+  StepEnclosure out;
+  for (const AnglePiece& p : controls.pieces) out.merge(enclose_piece(speed, controls.push_off, p, walker, options.max_depth));
+  return out;
+}
+
+StepEnclosure enclose_step(const StepBox& box, const Walker& walker, const EnclosureOptions& options) {
+  return enclose_step(box.speed, prepare_controls(box.push_off, box.step_angle, box.leg_length, walker, options), walker,
+                      options);
 }
 
 }  // namespace ipwalk

@@ -53,35 +53,69 @@ std::vector<std::array<double, 2>> measured_pieces(const ControllerTable& table,
   return pieces;
 }
 
-CellEnclosure enclose_cell_once(const Config& config, const ControllerTable& table, double lo, double hi,
-                                const VerifyOptions& options) {
+/// A measured-speed piece with its controls prepared for enclosures.
+struct MeasuredPiece {
+  double lo, hi;
+  PreparedControls controls;
+};
+
+/// The measured-speed pieces covering [lo, hi], each with the hull of the
+/// interpolated controls plus the actuation box, and the leg-length box.
+std::vector<MeasuredPiece> prepare_measured(const Config& config, const ControllerTable& table, double lo, double hi,
+                                            const VerifyOptions& options) {
   const Disturbance& d = config.disturbance;
-  const double dw = d.speed;
   const double width = options.measured_piece > 0.0 ? options.measured_piece
-                       : dw > 0.0                   ? dw / 4.0
+                       : d.speed > 0.0              ? d.speed / 4.0
                                                     : std::numeric_limits<double>::infinity();
   const Interval leg = Interval(config.walker.leg_length) + Interval(-d.leg_length, d.leg_length);
+  std::vector<MeasuredPiece> out;
+  for (const auto& [y0, y1] : measured_pieces(table, d, lo, hi, width, options.max_pieces)) {
+    const ControlHull u = table.hull(y0, y1);
+    out.push_back({y0, y1,
+                   prepare_controls(u.push_off + Interval(-d.push_off, d.push_off),
+                                    u.step_angle + Interval(-d.step_angle, d.step_angle), leg, config.walker,
+                                    options.enclosure)});
+  }
+  return out;
+}
+
+/// One true-speed cell [lo, hi] from pieces that cover its measured window.
+/// Pieces inside the window are used as prepared; the (at most two) that
+/// stick out of it are clipped to it, so no control is considered that a
+/// measurement of this cell cannot produce.
+CellEnclosure enclose_cell_once(const Config& config, const ControllerTable& table,
+                                const std::vector<MeasuredPiece>& pieces, double lo, double hi,
+                                const VerifyOptions& options) {
+  const double dw = config.disturbance.speed;
+  const double window_lo = R::down(lo - dw), window_hi = R::up(hi + dw);
+  // The first piece that reaches into the window.
+  auto it = std::lower_bound(pieces.begin(), pieces.end(), window_lo,
+                             [](const MeasuredPiece& p, double y) { return p.hi < y; });
   StepEnclosure all;
-  for (const auto& [y0, y1] : measured_pieces(table, d, R::down(lo - dw), R::up(hi + dw), width, options.max_pieces)) {
+  for (; it != pieces.end() && it->lo <= window_hi; ++it) {
+    const double y0 = std::max(it->lo, window_lo), y1 = std::min(it->hi, window_hi);
     // True speeds consistent with a measurement in [y0, y1] and the cell.
     const double w0 = std::max({lo, 0.0, R::down(y0 - dw)});
     const double w1 = std::min(hi, R::up(y1 + dw));
     if (w0 > w1) continue;
-    const ControlHull u = table.hull(y0, y1);
-    const StepBox box{Interval(w0, w1), u.push_off + Interval(-d.push_off, d.push_off),
-                      u.step_angle + Interval(-d.step_angle, d.step_angle), leg};
-    all.merge(enclose_step(box, config.walker, options.enclosure));
+    if (y0 == it->lo && y1 == it->hi) {
+      all.merge(enclose_step(Interval(w0, w1), it->controls, config.walker, options.enclosure));
+    } else {
+      for (const MeasuredPiece& clipped : prepare_measured(config, table, y0, y1, options))
+        all.merge(enclose_step(Interval(w0, w1), clipped.controls, config.walker, options.enclosure));
+    }
   }
   return {all.fall_free(), all.falls(), all.next_lo, all.next_hi};
 }
 
-CellEnclosure enclose_cell_bisecting(const Config& config, const ControllerTable& table, double lo, double hi,
+CellEnclosure enclose_cell_bisecting(const Config& config, const ControllerTable& table,
+                                     const std::vector<MeasuredPiece>& pieces, double lo, double hi,
                                      const VerifyOptions& options, int depth_left) {
-  const CellEnclosure e = enclose_cell_once(config, table, lo, hi, options);
+  const CellEnclosure e = enclose_cell_once(config, table, pieces, lo, hi, options);
   if (e.fall_free || e.falls_somewhere || depth_left <= 0) return e;
   const double mid = 0.5 * (lo + hi);
-  const CellEnclosure a = enclose_cell_bisecting(config, table, lo, mid, options, depth_left - 1);
-  const CellEnclosure b = enclose_cell_bisecting(config, table, mid, hi, options, depth_left - 1);
+  const CellEnclosure a = enclose_cell_bisecting(config, table, pieces, lo, mid, options, depth_left - 1);
+  const CellEnclosure b = enclose_cell_bisecting(config, table, pieces, mid, hi, options, depth_left - 1);
   return {a.fall_free && b.fall_free, a.falls_somewhere || b.falls_somewhere, std::min(a.next_lo, b.next_lo),
           std::max(a.next_hi, b.next_hi)};
 }
@@ -116,7 +150,9 @@ Counterexample make_counterexample(const ControllerTable& table, const Walker& w
 
 CellEnclosure enclose_cell(const Config& config, const ControllerTable& table, double lo, double hi,
                            const VerifyOptions& options) {
-  return enclose_cell_bisecting(config, table, lo, hi, options, options.cell_bisections);
+  const double dw = config.disturbance.speed;
+  const auto pieces = prepare_measured(config, table, R::down(lo - dw), R::up(hi + dw), options);
+  return enclose_cell_bisecting(config, table, pieces, lo, hi, options, options.cell_bisections);
 }
 
 std::optional<Counterexample> find_counterexample(const Config& config, const ControllerTable& table, double lo,
@@ -203,12 +239,17 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   report.cells.resize(n);
   std::vector<std::optional<Counterexample>> counterexamples(n);
   TransitionTable loop(grid, 1);
+  // One partition of the measured speeds for all cells: every cell's window
+  // [lo - dw, hi + dw] is covered by the pieces that reach into it, and each
+  // piece's controls are prepared once.
+  const double dw = config.disturbance.speed;
+  const auto pieces = prepare_measured(config, table, R::down(-dw), R::up(config.limits.speed_max + dw), options);
   detail::parallel_for(n, options.threads, [&](std::size_t i) {
     const int c = static_cast<int>(i);
     CellResult& cell = report.cells[i];
     cell.lo = grid.lo(c);
     cell.hi = grid.hi(c);
-    const CellEnclosure e = enclose_cell(config, table, cell.lo, cell.hi, options);
+    const CellEnclosure e = enclose_cell_bisecting(config, table, pieces, cell.lo, cell.hi, options, options.cell_bisections);
     cell.next_lo = e.next_lo;
     cell.next_hi = e.next_hi;
     if (e.fall_free) {

@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include <Eigen/Core>
 #include <boost/numeric/interval.hpp>
@@ -172,9 +173,24 @@ struct AnglePiece {
   StepGeometry<Interval> center;    ///< at the centre (thin intervals)
   Interval angle_offset;            ///< piece step angle - centre
   Interval leg_offset;              ///< piece leg length - centre
+  Interval step_angle;              ///< the piece itself
+  Interval leg_length;
   bool monotone = false;            ///< monotone_angle(piece step angle)
 };
 AnglePiece prepare_piece(const Interval& step_angle, const Interval& leg_length, const Walker& walker);
+
+/// The push-off, step-angle and leg-length part of a StepBox, split into
+/// prepared pieces: the verifier prepares each measured-speed piece's
+/// controls once and encloses the steps of every true-speed cell with them.
+struct PreparedControls {
+  Interval push_off;
+  std::vector<AnglePiece> pieces;
+};
+PreparedControls prepare_controls(const Interval& push_off, const Interval& step_angle, const Interval& leg_length,
+                                  const Walker& walker, const EnclosureOptions& options = {});
+/// enclose_step with the controls prepared (the same enclosure).
+StepEnclosure enclose_step(const Interval& speed, const PreparedControls& controls, const Walker& walker,
+                           const EnclosureOptions& options = {});
 
 /// swing_down at one speed over a piece, in both forms.
 struct PieceSwing {
