@@ -141,7 +141,7 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
     std::string engine_note;
     int stalled = 0;  // rounds in a row without a better certificate
     for (int round = 0; round <= options.max_rounds; ++round) {
-      const EngineDesign engine = extract_controller(model, transitions, target, nodes);
+      const EngineDesign engine = extract_controller(model, transitions, target, nodes, options.threads);
       // Where the engine finds no goal set or leaves measured speeds without
       // a robust control, the table cannot be certified by adding nodes.
       const bool engine_cannot =

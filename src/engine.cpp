@@ -398,7 +398,7 @@ double spread(const TransitionTable& t, CellSpan support, int u, double target) 
 }  // namespace
 
 EngineDesign extract_controller(const WalkerModel& model, const TransitionTable& t, double target,
-                                const std::vector<double>& node_speeds) {
+                                const std::vector<double>& node_speeds, int threads) {
   EngineDesign design;
   design.target = target;
   design.node_speeds = node_speeds;
@@ -425,7 +425,7 @@ EngineDesign extract_controller(const WalkerModel& model, const TransitionTable&
   std::vector<std::vector<Candidate>> candidates(n);
   std::vector<std::vector<int>> values(n);
   design.node_steps.assign(n, -1);
-  for (std::size_t k = 0; k < n; ++k) {
+  detail::parallel_for(n, threads, [&](std::size_t k) {
     const double lo = k == 0 ? grid.domain_lo() : node_speeds[k - 1];
     const double hi = k + 1 == n ? grid.domain_hi() : node_speeds[k + 1];
     const int own = grid.cell_of(std::clamp(node_speeds[k], grid.domain_lo(), grid.domain_hi()));
@@ -459,7 +459,7 @@ EngineDesign extract_controller(const WalkerModel& model, const TransitionTable&
     std::sort(candidates[k].begin(), candidates[k].end(),
               [](const Candidate& a, const Candidate& b) { return a.spread < b.spread || (a.spread == b.spread && a.control < b.control); });
     if (candidates[k].size() > kCandidates) candidates[k].resize(kCandidates);
-  }
+  });
 
   // Choose one candidate per node by dynamic programming: tight next speeds,
   // and small control changes between neighbouring nodes (linear

@@ -174,7 +174,7 @@ struct EngineDesign {
 /// value over the node's support [previous node, next node]; inside the goal
 /// set, the one that keeps the next-speed enclosure tightest around the target).
 EngineDesign extract_controller(const WalkerModel& model, const TransitionTable& transitions, double target,
-                                const std::vector<double>& node_speeds);
+                                const std::vector<double>& node_speeds, int threads = 0);
 
 }  // namespace ipwalk
 
