@@ -234,19 +234,16 @@ WalkerModel::WalkerModel(const Config& config, int speed_cells, int push_off_ste
       step_angle_(linspace(config.limits.step_angle_max, step_angle_steps)) {
   const Disturbance& d = config.disturbance;
   const Interval leg = Interval(config.walker.leg_length) + Interval(-d.leg_length, d.leg_length);
+  EnclosureOptions split;
+  split.angle_pieces = kAnglePieces;
+  split.leg_pieces = 1;
   for (double phi : step_angle_) {
-    const Interval applied = Interval(phi) + Interval(-d.step_angle, d.step_angle);
-    bool monotone = true;
-    std::vector<AnglePiece> pieces;
-    for (int k = 0; k < kAnglePieces; ++k) {
-      const double lo = applied.lower(), w = applied.upper() - applied.lower();
-      const Interval piece(k == 0 ? lo : lo + w * k / kAnglePieces,
-                           k == kAnglePieces - 1 ? applied.upper() : lo + w * (k + 1) / kAnglePieces);
-      pieces.push_back(prepare_piece(piece, leg, config.walker));
-      monotone = monotone && pieces.back().monotone;
-    }
-    geometry_.push_back(std::move(pieces));
-    monotone_.push_back(monotone);
+    // The push-off of the prepared controls is not used: the engine sweeps it.
+    PreparedControls prepared = prepare_controls(Interval(0.0), Interval(phi) + Interval(-d.step_angle, d.step_angle), leg,
+                                                 config.walker, split);
+    monotone_.push_back(std::all_of(prepared.pieces.begin(), prepared.pieces.end(),
+                                    [](const AnglePiece& p) { return p.monotone; }));
+    geometry_.push_back(std::move(prepared.pieces));
   }
 }
 
