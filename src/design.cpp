@@ -21,12 +21,6 @@ std::string controller_name(const Config& config, double target) {
   return buf;
 }
 
-std::vector<double> even_nodes(double speed_max, int points) {
-  std::vector<double> nodes(static_cast<std::size_t>(points));
-  for (int k = 0; k < points; ++k) nodes[static_cast<std::size_t>(k)] = k + 1 == points ? speed_max : speed_max * k / (points - 1);
-  return nodes;
-}
-
 ControllerTable make_table(const std::vector<double>& nodes, const std::vector<Control<double>>& controls) {
   std::vector<double> p, phi;
   for (const auto& u : controls) {
@@ -136,7 +130,7 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
 
   for (double target : targets) {
     const auto target_start = Clock::now();
-    std::vector<double> nodes = even_nodes(config.limits.speed_max, points);
+    std::vector<double> nodes = evenly_spaced(config.limits.speed_max, points);
     std::optional<DesignedController> best;
     std::string engine_note;
     int stalled = 0;  // rounds in a row without a better certificate

@@ -219,19 +219,13 @@ std::vector<double> walker_bounds(const Config& config, int speed_cells) {
   return b;
 }
 
-std::vector<double> linspace(double hi, int n) {
-  std::vector<double> v(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) v[static_cast<std::size_t>(i)] = (i == n - 1) ? hi : hi * i / (n - 1);
-  return v;
-}
-
 }  // namespace
 
 WalkerModel::WalkerModel(const Config& config, int speed_cells, int push_off_steps, int step_angle_steps)
     : config_(config),
       grid_(walker_bounds(config, speed_cells)),
-      push_off_(linspace(config.limits.push_off_max, push_off_steps)),
-      step_angle_(linspace(config.limits.step_angle_max, step_angle_steps)) {
+      push_off_(evenly_spaced(config.limits.push_off_max, push_off_steps)),
+      step_angle_(evenly_spaced(config.limits.step_angle_max, step_angle_steps)) {
   const Disturbance& d = config.disturbance;
   const Interval leg = Interval(config.walker.leg_length) + Interval(-d.leg_length, d.leg_length);
   EnclosureOptions split;

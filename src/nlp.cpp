@@ -482,11 +482,7 @@ NlpTable design_nlp(const Config& config, double target, int points, const NlpOp
   std::snprintf(buf, sizeof buf, "%s-nlp-w%.3f", config.name.c_str(), target);
   t.name = buf;
   t.target = target;
-  std::vector<double> speeds;
-  for (int k = 0; k < points; ++k) {
-    speeds.push_back(k + 1 == points ? config.limits.speed_max : config.limits.speed_max * k / (points - 1));
-  }
-  t.points = solve_all(config, speeds, target, options);
+  t.points = solve_all(config, evenly_spaced(config.limits.speed_max, points), target, options);
   t.seconds = std::chrono::duration<double>(Clock::now() - start).count();
   return t;
 }

@@ -17,7 +17,7 @@ std::string row_value(const char* column, std::size_t row, double value) {
   return out.str();
 }
 
-bool evenly_spaced(const std::vector<double>& speeds) {
+bool is_evenly_spaced(const std::vector<double>& speeds) {
   const double spacing = (speeds.back() - speeds.front()) / static_cast<double>(speeds.size() - 1);
   for (std::size_t k = 0; k < speeds.size(); ++k) {
     if (std::abs(speeds[k] - (speeds.front() + spacing * static_cast<double>(k))) > 1e-9 * spacing) return false;
@@ -26,6 +26,12 @@ bool evenly_spaced(const std::vector<double>& speeds) {
 }
 
 }  // namespace
+
+std::vector<double> evenly_spaced(double hi, int n) {
+  std::vector<double> v(static_cast<std::size_t>(std::max(n, 0)));
+  for (int k = 0; k < n; ++k) v[static_cast<std::size_t>(k)] = (k + 1 == n) ? hi : n == 1 ? 0.0 : hi * k / (n - 1);
+  return v;
+}
 
 ControllerTable::ControllerTable(std::vector<double> speeds, std::vector<double> push_off,
                                  std::vector<double> step_angle, const std::string& source)
@@ -47,7 +53,7 @@ ControllerTable::ControllerTable(std::vector<double> speeds, std::vector<double>
                        " is not greater than the previous speed (speeds must strictly increase)");
     }
   }
-  uniform_ = evenly_spaced(speeds_);
+  uniform_ = is_evenly_spaced(speeds_);
   inverse_spacing_ = static_cast<double>(speeds_.size() - 1) / (speeds_.back() - speeds_.front());
 }
 

@@ -14,6 +14,10 @@
 
 namespace ipwalk {
 
+/// n evenly spaced values over [0, hi], the last exactly hi (table speeds,
+/// control grids).
+std::vector<double> evenly_spaced(double hi, int n);
+
 /// Push-off and step angle commanded by a controller.
 template <typename T>
 struct Control {
