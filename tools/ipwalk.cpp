@@ -124,209 +124,231 @@ void print_design(const DesignReport& report, std::ostream& out) {
   }
 }
 
+/// Everything the command line sets.
+struct Args {
+  std::string config_path, table_path, json_path, out_dir = "results", format = "csv", extra_table;
+  std::optional<double> target;
+  std::optional<int> cells, points;
+  std::vector<double> targets;
+  bool no_refine = false;
+  VerifyOptions verify;
+  SimulateOptions simulate;
+  DesignOptions design;
+  CompareOptions compare;
+};
+
+ControllerTable load_table(const Config& config, const Args& a) {
+  const ControllerTable table = read_table(a.table_path, a.target);
+  table.check_limits(config.limits, a.table_path);
+  return table;
+}
+
+int run_verify(const Config& config, Args a) {
+  a.verify.cells = a.cells.value_or(config.verify_cells);
+  const VerifyReport report = verify(config, load_table(config, a), *a.target, a.verify);
+  print_verify(a.table_path, report, std::cout);
+  if (!a.json_path.empty()) write_json(a.json_path, to_json(report));
+  return report.certified ? 0 : 1;
+}
+
+int run_simulate(const Config& config, const Args& a) {
+  const SimulationReport report = simulate(config, load_table(config, a), a.simulate);
+  print_simulation(a.table_path, report, std::cout);
+  if (!a.json_path.empty()) write_json(a.json_path, simulation_json(report));
+  return 0;
+}
+
+int run_design(const Config& config, Args a) {
+  a.design.points = a.points;
+  a.design.refine = !a.no_refine;
+  const bool terminal = isatty(STDERR_FILENO) != 0;
+  const DesignReport report = design(config, a.targets, a.design, [&](const std::string& message) {
+    if (terminal) std::cerr << "  ... " << message << "\n";
+  });
+  std::filesystem::create_directories(a.out_dir);
+  nlohmann::json controllers = nlohmann::json::array();
+  for (const DesignedController& c : report.controllers) {
+    const std::string stem = (std::filesystem::path(a.out_dir) / c.name).string();
+    write_text(stem + ".csv", table_to_csv(c.table));
+    write_json(stem + ".json", to_json(c, config));
+    write_text(stem + ".h", table_to_c_header(c.table, c_symbol(c.name),
+                                              c.name + ": target " + fixed(c.target, 6) + " rad/s, " +
+                                                  (c.certificate.certified ? "certified" : "NOT certified") +
+                                                  " by ipwalk over the disturbance box of " + a.config_path));
+    // The paper's layout (struct C) shares one speed column: one file per
+    // controller, whose nodes may differ where some were inserted.
+    if (a.format == "mat") {
+      write_mat(stem + ".mat", MatTables{c.table.speeds(), {c.target}, {c.table.push_off()}, {c.table.step_angle()}});
+    }
+    controllers.push_back(summary_json(c));
+  }
+  write_json((std::filesystem::path(a.out_dir) / "report.json").string(),
+             {{"config", a.config_path}, {"controllers", controllers}, {"seconds", report.seconds},
+              {"transition_seconds", report.transition_seconds}});
+  print_design(report, std::cout);
+  std::cout << "wrote " << report.controllers.size() << " controllers (.csv, .json, .h) and report.json to " << a.out_dir
+            << "\n";
+  const bool all = std::all_of(report.controllers.begin(), report.controllers.end(),
+                               [](const DesignedController& c) { return c.certificate.certified; });
+  return all ? 0 : 1;
+}
+
+int run_nlp(const Config& config, const Args& a) {
+  std::filesystem::create_directories(a.out_dir);
+  const int n = a.points.value_or(config.table_points);
+  nlohmann::json controllers = nlohmann::json::array();
+  double total = 0.0;
+  int solved = 0, all = 0, restarted = 0;
+  MatTables mat;
+  bool same_speeds = true;
+  std::cout << "| controller | target (rad/s) | points solved | restarts | ms per point | seconds |\n"
+            << "|---|---|---|---|---|---|\n";
+  for (double t : config.targets) {
+    const NlpTable nlp = design_nlp(config, t, n);
+    total += nlp.seconds;
+    int ok = 0, again = 0;
+    for (const NlpPoint& p : nlp.points) {
+      ok += p.solved;
+      again += p.attempts > 1;
+    }
+    solved += ok;
+    all += static_cast<int>(nlp.points.size());
+    restarted += again;
+    if (const auto table = nlp.table()) {
+      write_text((std::filesystem::path(a.out_dir) / (nlp.name + ".csv")).string(), table_to_csv(*table));
+      if (mat.speeds.empty()) mat.speeds = table->speeds();
+      same_speeds = same_speeds && mat.speeds == table->speeds();
+      mat.targets.push_back(t);
+      mat.push_off.push_back(table->push_off());
+      mat.step_angle.push_back(table->step_angle());
+    }
+    controllers.push_back(to_json(nlp));
+    std::cout << "| " << nlp.name << " | " << fixed(t) << " | " << ok << " / " << nlp.points.size() << " | " << again
+              << " | " << fixed(1e3 * nlp.seconds / static_cast<double>(nlp.points.size()), 1) << " | "
+              << fixed(nlp.seconds, 3) << " |\n";
+    for (const NlpPoint& p : nlp.points) {
+      if (!p.solved) {
+        std::cout << "FAILED: " << nlp.name << " at omega " << fixed(p.speed, 4) << ": Ipopt " << p.status << " after "
+                  << p.attempts << " starts\n";
+      }
+    }
+  }
+  if (a.format == "mat") {
+    if (!same_speeds) throw InputError("nlp: --format mat needs every target's table on the same speeds (some points failed)");
+    write_mat((std::filesystem::path(a.out_dir) / (config.name + "-nlp.mat")).string(), mat);
+  }
+  write_json((std::filesystem::path(a.out_dir) / "report.json").string(),
+             {{"config", a.config_path}, {"controllers", controllers}, {"seconds", total}});
+  std::cout << solved << " of " << all << " points solved, " << restarted << " needed restarts; " << fixed(total, 3)
+            << " s, " << fixed(1e3 * total / std::max(1, all), 1) << " ms per point; wrote " << a.out_dir << "\n";
+  return solved == all ? 0 : 1;
+}
+
+int run_paper_check(const Config& config, const Args& a) {
+  if (!(*a.target >= 0.0 && *a.target <= config.limits.speed_max)) {
+    throw InputError("paper-check: --target " + std::to_string(*a.target) + " is outside [0, speed_max]");
+  }
+  const PaperCheck c = paper_check(config, load_table(config, a), *a.target);
+  std::cout << "paper's check of " << a.table_path << " (sampling, not a proof): " << c.points.size() << " grid points, "
+            << (c.falls ? "a sampled disturbance FALLS" : "no sampled fall") << "; goal set "
+            << (c.goal_set ? "[" + fixed((*c.goal_set)[0]) + ", " + fixed((*c.goal_set)[1]) + "]" : std::string("none"))
+            << "\n";
+  if (!a.json_path.empty()) write_json(a.json_path, to_json(c));
+  return 0;
+}
+
+int run_compare(const Config& config, const Args& a) {
+  // A .mat file gives each target its nearest column; a CSV or JSON table
+  // serves every target.
+  std::vector<ControllerTable> extra;
+  for (std::size_t k = 0; !a.extra_table.empty() && k < config.targets.size(); ++k) {
+    extra.push_back(read_table(a.extra_table, config.targets[k]));
+    extra.back().check_limits(config.limits, a.extra_table);
+  }
+  const std::vector<TargetComparison> result =
+      compare(config, a.compare, extra, std::filesystem::path(a.extra_table).filename().string());
+  nlohmann::json targets = nlohmann::json::array();
+  for (const TargetComparison& c : result) {
+    std::cout << to_markdown(c) << "\n";
+    targets.push_back(to_json(c));
+  }
+  if (!a.json_path.empty()) write_json(a.json_path, {{"config", a.config_path}, {"targets", targets}});
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"ipwalk: certified robust speed controllers for inverted-pendulum walking"};
   app.require_subcommand(1);
+  Args a;
+  const auto config_arg = [&](CLI::App* cmd) {
+    cmd->add_option("config", a.config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
+  };
+  const auto table_arg = [&](CLI::App* cmd) {
+    cmd->add_option("table", a.table_path, "controller table (.csv, .json, .mat)")->required()->check(CLI::ExistingFile);
+  };
 
-  std::string config_path, table_path, json_path;
-  std::optional<double> target;
-  VerifyOptions verify_options;
   auto* verify_cmd = app.add_subcommand("verify", "Prove a controller table fall-free over D, or refute it");
-  verify_cmd->add_option("config", config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
-  verify_cmd->add_option("table", table_path, "controller table (.csv, .json, .mat)")->required()->check(CLI::ExistingFile);
-  verify_cmd->add_option("--target", target, "target speed w*, rad/s")->required();
-  std::optional<int> cells;
-  verify_cmd->add_option("--cells", cells, "true-speed cells (default: the config's verify.cells)")->check(CLI::PositiveNumber);
-  verify_cmd->add_option("--seed", verify_options.seed, "seed of the counterexample search");
-  verify_cmd->add_option("--threads", verify_options.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
-  verify_cmd->add_option("--json", json_path, "write the report as JSON");
+  config_arg(verify_cmd);
+  table_arg(verify_cmd);
+  verify_cmd->add_option("--target", a.target, "target speed w*, rad/s (for .mat: also picks the nearest column)")->required();
+  verify_cmd->add_option("--cells", a.cells, "true-speed cells (default: the config's verify.cells)")->check(CLI::PositiveNumber);
+  verify_cmd->add_option("--seed", a.verify.seed, "seed of the counterexample search");
+  verify_cmd->add_option("--threads", a.verify.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  verify_cmd->add_option("--json", a.json_path, "write the report as JSON");
 
-  SimulateOptions sim_options;
   auto* sim_cmd = app.add_subcommand("simulate", "The paper's Monte Carlo test of a controller table");
-  sim_cmd->add_option("config", config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
-  sim_cmd->add_option("table", table_path, "controller table (.csv, .json, .mat)")->required()->check(CLI::ExistingFile);
-  sim_cmd->add_option("--runs", sim_options.runs, "simulations")->check(CLI::NonNegativeNumber);
-  sim_cmd->add_option("--steps", sim_options.steps, "steps per simulation")->check(CLI::NonNegativeNumber);
-  sim_cmd->add_option("--seed", sim_options.seed, "master seed");
-  sim_cmd->add_option("--threads", sim_options.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
-  sim_cmd->add_option("--target", target, "for .mat tables: the wTarget column nearest to this");
-  sim_cmd->add_option("--json", json_path, "write the report as JSON");
+  config_arg(sim_cmd);
+  table_arg(sim_cmd);
+  sim_cmd->add_option("--runs", a.simulate.runs, "simulations")->check(CLI::NonNegativeNumber);
+  sim_cmd->add_option("--steps", a.simulate.steps, "steps per simulation")->check(CLI::NonNegativeNumber);
+  sim_cmd->add_option("--seed", a.simulate.seed, "master seed");
+  sim_cmd->add_option("--threads", a.simulate.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  sim_cmd->add_option("--target", a.target, "for .mat tables: the wTarget column nearest to this");
+  sim_cmd->add_option("--json", a.json_path, "write the report as JSON");
 
-  std::string out_dir = "results";
-  std::vector<double> design_targets;
-  std::optional<int> points;
-  std::string table_format = "csv";
-  DesignOptions design_options;
-  bool no_refine = false;
   auto* design_cmd = app.add_subcommand("design", "Design certified controllers with the reachability engine");
-  design_cmd->add_option("config", config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
-  design_cmd->add_option("--out", out_dir, "output folder");
-  design_cmd->add_option("--target", design_targets, "target speeds, rad/s (default: the config's)");
-  design_cmd->add_option("--points", points, "even table nodes (default: the config's table_points)")->check(CLI::Range(2, 100000));
-  design_cmd->add_option("--threads", design_options.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
-  design_cmd->add_option("--format", table_format, "also write the tables as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
-  design_cmd->add_flag("--no-refine", no_refine, "skip the Ceres refinement (engine controls only)");
+  config_arg(design_cmd);
+  design_cmd->add_option("--out", a.out_dir, "output folder");
+  design_cmd->add_option("--target", a.targets, "target speeds, rad/s (default: the config's)");
+  design_cmd->add_option("--points", a.points, "even table nodes (default: the config's table_points)")->check(CLI::Range(2, 100000));
+  design_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  design_cmd->add_option("--format", a.format, "also write the tables as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
+  design_cmd->add_flag("--no-refine", a.no_refine, "skip the Ceres refinement (engine controls only)");
 
-  std::string nlp_format = "csv";
   auto* nlp_cmd = app.add_subcommand("nlp", "The paper's NLP design (Ipopt), one table per target");
-  nlp_cmd->add_option("config", config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
-  nlp_cmd->add_option("--out", out_dir, "output folder");
-  nlp_cmd->add_option("--points", points, "evenly spaced table speeds (default: the config's table_points)")->check(CLI::Range(2, 100000));
-  nlp_cmd->add_option("--format", nlp_format, "also write the tables as: csv (always), mat (one file, the paper's layout)")
+  config_arg(nlp_cmd);
+  nlp_cmd->add_option("--out", a.out_dir, "output folder");
+  nlp_cmd->add_option("--points", a.points, "evenly spaced table speeds (default: the config's table_points)")->check(CLI::Range(2, 100000));
+  nlp_cmd->add_option("--format", a.format, "also write the tables as: csv (always), mat (one file, the paper's layout)")
       ->check(CLI::IsMember({"csv", "mat"}));
 
   auto* check_cmd = app.add_subcommand("paper-check", "The paper's own (sampling) verification of a table's grid points");
-  check_cmd->add_option("config", config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
-  check_cmd->add_option("table", table_path, "controller table (.csv, .json, .mat)")->required()->check(CLI::ExistingFile);
-  check_cmd->add_option("--target", target, "target speed w*, rad/s")->required();
-  check_cmd->add_option("--json", json_path, "write the result as JSON");
+  config_arg(check_cmd);
+  table_arg(check_cmd);
+  check_cmd->add_option("--target", a.target, "target speed w*, rad/s")->required();
+  check_cmd->add_option("--json", a.json_path, "write the result as JSON");
 
-  CompareOptions compare_options;
-  std::string extra_table;
   auto* compare_cmd = app.add_subcommand("compare", "Engine vs the paper's NLP on the same measure");
-  compare_cmd->add_option("config", config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
-  compare_cmd->add_option("--json", json_path, "write the comparison as JSON");
-  compare_cmd->add_option("--runs", compare_options.simulate.runs, "Monte Carlo runs")->check(CLI::NonNegativeNumber);
-  compare_cmd->add_option("--steps", compare_options.simulate.steps, "steps per run")->check(CLI::NonNegativeNumber);
-  compare_cmd->add_option("--seed", compare_options.simulate.seed, "Monte Carlo seed");
-  compare_cmd->add_option("--table", extra_table, "a third table to compare (.csv, .json, .mat)")->check(CLI::ExistingFile);
-  compare_cmd->add_option("--threads", compare_options.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  config_arg(compare_cmd);
+  compare_cmd->add_option("--json", a.json_path, "write the comparison as JSON");
+  compare_cmd->add_option("--runs", a.compare.simulate.runs, "Monte Carlo runs")->check(CLI::NonNegativeNumber);
+  compare_cmd->add_option("--steps", a.compare.simulate.steps, "steps per run")->check(CLI::NonNegativeNumber);
+  compare_cmd->add_option("--seed", a.compare.simulate.seed, "Monte Carlo seed");
+  compare_cmd->add_option("--table", a.extra_table, "a third table to compare (.csv, .json, .mat)")->check(CLI::ExistingFile);
+  compare_cmd->add_option("--threads", a.compare.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
 
   CLI11_PARSE(app, argc, argv);
 
   try {
-    const Config config = load_config(config_path);
-    if (verify_cmd->parsed()) {
-      const ControllerTable table = read_table(table_path, target);
-      table.check_limits(config.limits, table_path);
-      verify_options.cells = cells.value_or(config.verify_cells);
-      const VerifyReport report = verify(config, table, *target, verify_options);
-      print_verify(table_path, report, std::cout);
-      if (!json_path.empty()) write_json(json_path, to_json(report));
-      return report.certified ? 0 : 1;
-    }
-    if (sim_cmd->parsed()) {
-      const ControllerTable table = read_table(table_path, target);
-      table.check_limits(config.limits, table_path);
-      const SimulationReport report = simulate(config, table, sim_options);
-      print_simulation(table_path, report, std::cout);
-      if (!json_path.empty()) write_json(json_path, simulation_json(report));
-      return 0;
-    }
-    if (design_cmd->parsed()) {
-      design_options.points = points;
-      design_options.refine = !no_refine;
-      const bool terminal = isatty(STDERR_FILENO) != 0;
-      const DesignReport report = design(config, design_targets, design_options, [&](const std::string& message) {
-        if (terminal) std::cerr << "  ... " << message << "\n";
-      });
-      std::filesystem::create_directories(out_dir);
-      nlohmann::json controllers = nlohmann::json::array();
-      MatTables mat;
-      for (const DesignedController& c : report.controllers) {
-        const std::string stem = (std::filesystem::path(out_dir) / c.name).string();
-        write_text(stem + ".csv", table_to_csv(c.table));
-        write_json(stem + ".json", to_json(c, config));
-        write_text(stem + ".h", table_to_c_header(c.table, c_symbol(c.name),
-                                                  c.name + ": target " + fixed(c.target, 6) + " rad/s, " +
-                                                      (c.certificate.certified ? "certified" : "NOT certified") +
-                                                      " by ipwalk over the disturbance box of " + config_path));
-        controllers.push_back(summary_json(c));
-      }
-      if (table_format == "mat") {
-        // The paper's layout (struct C) shares one speed column: one file per
-        // controller, whose nodes may differ where some were inserted.
-        for (const DesignedController& c : report.controllers) {
-          const std::string stem = (std::filesystem::path(out_dir) / c.name).string();
-          write_mat(stem + ".mat", MatTables{c.table.speeds(), {c.target}, {c.table.push_off()}, {c.table.step_angle()}});
-        }
-      }
-      write_json((std::filesystem::path(out_dir) / "report.json").string(),
-                 {{"config", config_path}, {"controllers", controllers}, {"seconds", report.seconds},
-                  {"transition_seconds", report.transition_seconds}});
-      print_design(report, std::cout);
-      std::cout << "wrote " << report.controllers.size() << " controllers (.csv, .json, .h) and report.json to " << out_dir << "\n";
-      const bool all = std::all_of(report.controllers.begin(), report.controllers.end(),
-                                   [](const DesignedController& c) { return c.certificate.certified; });
-      return all ? 0 : 1;
-    }
-    if (nlp_cmd->parsed()) {
-      std::filesystem::create_directories(out_dir);
-      const int n = points.value_or(config.table_points);
-      nlohmann::json controllers = nlohmann::json::array();
-      double total = 0.0;
-      int solved = 0, all = 0, restarted = 0;
-      MatTables mat;
-      bool same_speeds = true;
-      std::cout << "| controller | target (rad/s) | points solved | restarts | ms per point | seconds |\n|---|---|---|---|---|---|\n";
-      for (double t : config.targets) {
-        const NlpTable nlp = design_nlp(config, t, n);
-        total += nlp.seconds;
-        int ok = 0, again = 0;
-        for (const NlpPoint& p : nlp.points) {
-          ok += p.solved;
-          again += p.attempts > 1;
-        }
-        solved += ok;
-        all += static_cast<int>(nlp.points.size());
-        restarted += again;
-        if (const auto table = nlp.table()) {
-          write_text((std::filesystem::path(out_dir) / (nlp.name + ".csv")).string(), table_to_csv(*table));
-          if (mat.speeds.empty()) mat.speeds = table->speeds();
-          same_speeds = same_speeds && mat.speeds == table->speeds();
-          mat.targets.push_back(t);
-          mat.push_off.push_back(table->push_off());
-          mat.step_angle.push_back(table->step_angle());
-        }
-        controllers.push_back(to_json(nlp));
-        std::cout << "| " << nlp.name << " | " << fixed(t) << " | " << ok << " / " << nlp.points.size() << " | " << again
-                  << " | " << fixed(1e3 * nlp.seconds / static_cast<double>(nlp.points.size()), 1) << " | "
-                  << fixed(nlp.seconds, 3) << " |\n";
-        for (const NlpPoint& p : nlp.points) {
-          if (!p.solved) std::cout << "FAILED: " << nlp.name << " at omega " << fixed(p.speed, 4) << ": Ipopt " << p.status << " after " << p.attempts << " starts\n";
-        }
-      }
-      if (nlp_format == "mat") {
-        if (!same_speeds) throw InputError("nlp: --format mat needs every target's table on the same speeds (some points failed)");
-        write_mat((std::filesystem::path(out_dir) / (config.name + "-nlp.mat")).string(), mat);
-      }
-      write_json((std::filesystem::path(out_dir) / "report.json").string(),
-                 {{"config", config_path}, {"controllers", controllers}, {"seconds", total}});
-      std::cout << solved << " of " << all << " points solved, " << restarted << " needed restarts; " << fixed(total, 3)
-                << " s, " << fixed(1e3 * total / std::max(1, all), 1) << " ms per point; wrote " << out_dir << "\n";
-      return solved == all ? 0 : 1;
-    }
-    if (check_cmd->parsed()) {
-      const ControllerTable table = read_table(table_path, target);
-      table.check_limits(config.limits, table_path);
-      if (!(*target >= 0.0 && *target <= config.limits.speed_max)) throw InputError("paper-check: --target is outside [0, speed_max]");
-      const PaperCheck c = paper_check(config, table, *target);
-      std::cout << "paper's check of " << table_path << " (sampling, not a proof): " << c.points.size() << " grid points, "
-                << (c.falls ? "a sampled disturbance FALLS" : "no sampled fall") << "; goal set "
-                << (c.goal_set ? "[" + fixed((*c.goal_set)[0]) + ", " + fixed((*c.goal_set)[1]) + "]" : std::string("none")) << "\n";
-      if (!json_path.empty()) write_json(json_path, to_json(c));
-      return 0;
-    }
-    if (compare_cmd->parsed()) {
-      // A .mat file gives each target its nearest column; a CSV or JSON
-      // table serves every target.
-      std::vector<ControllerTable> extra;
-      for (std::size_t k = 0; !extra_table.empty() && k < config.targets.size(); ++k) {
-        extra.push_back(read_table(extra_table, config.targets[k]));
-        extra.back().check_limits(config.limits, extra_table);
-      }
-      const std::vector<TargetComparison> result =
-          compare(config, compare_options, extra, std::filesystem::path(extra_table).filename().string());
-      nlohmann::json targets = nlohmann::json::array();
-      for (const TargetComparison& c : result) {
-        std::cout << to_markdown(c) << "\n";
-        targets.push_back(to_json(c));
-      }
-      if (!json_path.empty()) write_json(json_path, {{"config", config_path}, {"targets", targets}});
-      return 0;
-    }
+    const Config config = load_config(a.config_path);
+    if (verify_cmd->parsed()) return run_verify(config, a);
+    if (sim_cmd->parsed()) return run_simulate(config, a);
+    if (design_cmd->parsed()) return run_design(config, a);
+    if (nlp_cmd->parsed()) return run_nlp(config, a);
+    if (check_cmd->parsed()) return run_paper_check(config, a);
+    if (compare_cmd->parsed()) return run_compare(config, a);
   } catch (const InputError& e) {
     std::cerr << "ipwalk: error: " << e.what() << "\n";
     return 2;
