@@ -86,6 +86,17 @@ TEST(Cli, ReadsMatlabTablesAndPicksTheNearestTarget) {
   EXPECT_NE(r.output.find("NOT CERTIFIED"), std::string::npos) << r.output;
 }
 
+TEST(Cli, VerifyTakesTheTargetADesignJsonCarries) {
+  const std::string with = temp("with-target.json", R"({"omega": [0, 2.5573423705088847], "p": [6, 6], "phi": [0.3, 0.3], "target": 1.2})");
+  CommandResult r = run("verify " + src("grids/ranger-paper.yaml") + " " + with + " --cells 50");
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("target 1.200 rad/s"), std::string::npos) << r.output;
+  const std::string without = temp("no-target.json", R"({"omega": [0, 2.5573423705088847], "p": [6, 6], "phi": [0.3, 0.3]})");
+  r = run("verify " + src("grids/ranger-paper.yaml") + " " + without + " --cells 50");
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("--target is required"), std::string::npos) << r.output;
+}
+
 TEST(Cli, BadInputGivesAClearErrorAndExitCode2) {
   std::ifstream in(src("grids/ranger-paper.yaml"));
   std::string yaml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <optional>
 #include <string>
@@ -143,7 +144,18 @@ ControllerTable load_table(const Config& config, const Args& a) {
   return table;
 }
 
+/// The target a JSON table carries (design's exports do), if any.
+std::optional<double> target_of(const std::string& table_path) {
+  if (table_path.size() < 5 || table_path.compare(table_path.size() - 5, 5, ".json") != 0) return std::nullopt;
+  std::ifstream in(table_path);
+  const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  if (j.is_object() && j.contains("target") && j["target"].is_number()) return j["target"].get<double>();
+  return std::nullopt;
+}
+
 int run_verify(const Config& config, Args a) {
+  if (!a.target) a.target = target_of(a.table_path);
+  if (!a.target) throw InputError(a.table_path + ": --target is required (the table does not carry a target)");
   a.verify.cells = a.cells.value_or(config.verify_cells);
   const VerifyReport report = verify(config, load_table(config, a), *a.target, a.verify);
   print_verify(a.table_path, report, std::cout);
@@ -292,7 +304,9 @@ int main(int argc, char** argv) {
   auto* verify_cmd = app.add_subcommand("verify", "Prove a controller table fall-free over D, or refute it");
   config_arg(verify_cmd);
   table_arg(verify_cmd);
-  verify_cmd->add_option("--target", a.target, "target speed w*, rad/s (for .mat: also picks the nearest column)")->required();
+  verify_cmd->add_option("--target", a.target,
+                         "target speed w*, rad/s (for .mat: also picks the nearest column; default: the target a "
+                         "design .json carries)");
   verify_cmd->add_option("--cells", a.cells, "true-speed cells (default: the config's verify.cells)")->check(CLI::PositiveNumber);
   verify_cmd->add_option("--seed", a.verify.seed, "seed of the counterexample search");
   verify_cmd->add_option("--threads", a.verify.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);

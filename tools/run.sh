@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up (if needed), configure, build, then the main job: design the paper's
-# three controllers for the shipped default config, certify them, and run the
-# paper's Monte Carlo test on each exported table.
+# three controllers for the shipped default config, certify them, verify each
+# exported table again, and run the paper's Monte Carlo test on it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 config="${1:-grids/ranger-paper.yaml}"
@@ -13,6 +13,10 @@ echo
 echo "== ipwalk design $config --out $out"
 ./build/ipwalk design "$config" --out "$out"
 for table in "$out"/*.csv; do
+  stem="${table%.csv}"
+  echo
+  echo "== ipwalk verify $config $stem.json   (an independent check of the exported table)"
+  ./build/ipwalk verify "$config" "$stem.json" --seed 2
   echo
   echo "== ipwalk simulate $config $table"
   ./build/ipwalk simulate "$config" "$table" --runs 1000 --steps 1000 --seed 1
