@@ -36,8 +36,10 @@ add_library(ipwalk_core
   src/compare.cpp
 )
 target_include_directories(ipwalk_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-# -fno-math-errno lets sqrt inline and repeated cos calls merge; it changes no value.
-target_compile_options(ipwalk_core PRIVATE ${IPWALK_WARNINGS} -fno-math-errno)
+# -fno-math-errno lets sqrt inline and repeated cos calls merge; it changes no
+# value. -ffp-contract=off keeps every rounded operation that the interval
+# rounding policy bounds a separate IEEE operation, whatever -march is used.
+target_compile_options(ipwalk_core PRIVATE ${IPWALK_WARNINGS} -fno-math-errno -ffp-contract=off)
 target_link_libraries(ipwalk_core
   PUBLIC Eigen3::Eigen Ceres::ceres Boost::boost Threads::Threads
   PRIVATE yaml-cpp nlohmann_json::nlohmann_json PkgConfig::IPOPT PkgConfig::MATIO)
