@@ -39,7 +39,8 @@ target_include_directories(ipwalk_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/includ
 # -fno-math-errno lets sqrt inline and repeated cos calls merge; it changes no
 # value. -ffp-contract=off keeps every rounded operation that the interval
 # rounding policy bounds a separate IEEE operation, whatever -march is used.
-target_compile_options(ipwalk_core PRIVATE ${IPWALK_WARNINGS} -fno-math-errno -ffp-contract=off)
+# PUBLIC: the interval templates are also instantiated in the tools and tests.
+target_compile_options(ipwalk_core PRIVATE ${IPWALK_WARNINGS} PUBLIC -fno-math-errno -ffp-contract=off)
 target_link_libraries(ipwalk_core
   PUBLIC Eigen3::Eigen Ceres::ceres Boost::boost Threads::Threads
   PRIVATE yaml-cpp nlohmann_json::nlohmann_json PkgConfig::IPOPT PkgConfig::MATIO)
