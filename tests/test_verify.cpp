@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "fixtures.hpp"
+#include "ipwalk/nlp.hpp"
 #include "ipwalk/simulate.hpp"
 
 namespace ipwalk {
@@ -115,6 +116,26 @@ TEST(Verify, CellEnclosuresContainSampledClosedLoopSteps) {
     }
   }
   EXPECT_GT(checked, 50000);
+}
+
+// Safe at every grid point, unsafe in between: a large push-off with a long
+// step at 1.0 rad/s, no push-off with a tiny step at 1.1 rad/s. The blend
+// halfway breaks eq. 5. The paper's check looks at grid points only and sees
+// no fall; the certificate covers the interpolation and refutes it there.
+TEST(Verify, RefutesATableThatOnlyFailsBetweenItsNodes) {
+  const Config c = conservative_config();
+  const ControllerTable table({0.0, 1.0, 1.1, c.limits.speed_max}, {12.0, 12.0, 0.0, 0.0}, {0.4, 0.4, 0.03, 0.03});
+  const PaperCheck at_nodes = paper_check(c, table, c.targets[1], 500);
+  EXPECT_FALSE(at_nodes.falls);
+  const VerifyReport r = verify(c, table, c.targets[1], quick(500));
+  EXPECT_FALSE(r.certified);
+  ASSERT_FALSE(r.counterexamples.empty());
+  bool between = false;
+  for (const Counterexample& x : r.counterexamples) {
+    expect_real_counterexample(c, table, x);
+    between = between || (x.speed_measured > 1.0 + 0.01 && x.speed_measured < 1.1 - 0.01);
+  }
+  EXPECT_TRUE(between) << "a counterexample measured strictly between the nodes";
 }
 
 TEST(Verify, ResultDoesNotDependOnThreadCount) {
