@@ -136,6 +136,7 @@ struct Args {
   SimulateOptions simulate;
   DesignOptions design;
   CompareOptions compare;
+  NlpOptions nlp;
 };
 
 ControllerTable load_table(const Config& config, const Args& a) {
@@ -216,7 +217,7 @@ int run_nlp(const Config& config, const Args& a) {
   std::cout << "| controller | target (rad/s) | points solved | restarts | ms per point | seconds |\n"
             << "|---|---|---|---|---|---|\n";
   for (double t : config.targets) {
-    const NlpTable nlp = design_nlp(config, t, n);
+    const NlpTable nlp = design_nlp(config, t, n, a.nlp);
     total += nlp.seconds;
     int ok = 0, again = 0;
     for (const NlpPoint& p : nlp.points) {
@@ -337,6 +338,8 @@ int main(int argc, char** argv) {
   nlp_cmd->add_option("--points", a.points, "evenly spaced table speeds (default: the config's table_points)")->check(CLI::Range(2, 100000));
   nlp_cmd->add_option("--format", a.format, "also write the tables as: csv (always), mat (one file, the paper's layout)")
       ->check(CLI::IsMember({"csv", "mat"}));
+  nlp_cmd->add_option("--processes", a.nlp.processes, "worker processes (0 = one per core; MUMPS is not thread-safe)")
+      ->check(CLI::NonNegativeNumber);
 
   auto* check_cmd = app.add_subcommand("paper-check", "The paper's own (sampling) verification of a table's grid points");
   config_arg(check_cmd);
