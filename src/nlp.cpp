@@ -50,14 +50,14 @@ void step_constraints(const Config& c, double speed, const std::array<int, 4>& s
   const T& w_minus = local[2];
   const T& w_plus = local[3];
   const T& w_next = local[4];
-  const T leg(c.walker.leg_length + sign[0] * d.leg_length);
-  const T push = p + T(sign[1] * d.push_off);
-  const T angle = phi + T(sign[2] * d.step_angle);
+  const T leg = constant<T>(c.walker.leg_length + sign[0] * d.leg_length);
+  const T push = p + constant<T>(sign[1] * d.push_off);
+  const T angle = phi + constant<T>(sign[2] * d.step_angle);
   // w0' = w0 + dw, the true speed of that corner (a speed cannot be negative).
   const double start = std::max(0.0, speed + sign[3] * d.speed);
   const StepGeometry<T> g = step_geometry(angle, leg, c.walker);
   const Swing<T> swing = swing_at(w_minus, g);
-  out[0] = w_minus * w_minus - (T(start * start) + g.drop);        // eq. 1, squared
+  out[0] = w_minus * w_minus - (constant<T>(start * start) + g.drop);  // eq. 1, squared
   out[1] = w_plus - speed_after_strike(swing, push, g);             // eq. 2
   out[2] = w_next * w_next - (w_plus * w_plus - g.drop);            // eq. 3, squared
   const std::array<T, kFailureModeCount> m = failure_margins(swing, w_plus, push, g);  // eqs. 4-6
@@ -72,6 +72,24 @@ void step_jacobian(const Config& c, double speed, const std::array<int, 4>& sign
   step_constraints(c, speed, sign, local, out);
   for (int r = 0; r < kPerStep; ++r)
     for (int v = 0; v < kLocal; ++v) rows[r * kLocal + v] = out[r].v[v];
+}
+
+/// Second derivatives of one step's constraints, weighted by their
+/// multipliers: sum_r lambda_r d2 g_r / dx dx (5 x 5), by nested Jets.
+void step_hessian(const Config& c, double speed, const std::array<int, 4>& sign, const double* x, const double* lambda,
+                  double* h) {
+  using Inner = ceres::Jet<double, kLocal>;
+  using J2 = ceres::Jet<Inner, kLocal>;
+  J2 local[kLocal], out[kPerStep];
+  for (int v = 0; v < kLocal; ++v) {
+    Inner value(x[v], v);
+    local[v] = J2(value, v);
+  }
+  step_constraints(c, speed, sign, local, out);
+  for (int i = 0; i < kLocal * kLocal; ++i) h[i] = 0.0;
+  for (int r = 0; r < kPerStep; ++r)
+    for (int i = 0; i < kLocal; ++i)
+      for (int j = 0; j < kLocal; ++j) h[i * kLocal + j] += lambda[r] * out[r].v[i].v[j];
 }
 
 /// One NLP of the paper at one table speed. With `full` false it is the
@@ -107,7 +125,7 @@ class PointNlp : public Ipopt::TNLP {
     n = static_cast<Ipopt::Index>(start_.size());
     m = static_cast<Ipopt::Index>(kPerStep * steps_.size() + (full_ ? 1 : 0));
     nnz_jac_g = static_cast<Ipopt::Index>(kPerStep * kLocal * steps_.size() + (full_ ? 1 : 0));
-    nnz_h_lag = 0;  // limited-memory Hessian
+    nnz_h_lag = static_cast<Ipopt::Index>(3 + 12 * steps_.size());  // exact Hessian, lower triangle
     index_style = C_STYLE;
     return true;
   }
@@ -198,6 +216,49 @@ class PointNlp : public Ipopt::TNLP {
     return true;
   }
 
+  bool eval_h(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number obj_factor, Ipopt::Index m,
+              const Ipopt::Number* lambda, bool, Ipopt::Index, Ipopt::Index* rows, Ipopt::Index* cols,
+              Ipopt::Number* values) override {
+    // Entries: (0,0) (1,0) (1,1), then per step k with a, b, c = its speeds:
+    // (a,0) (a,1) (a,a) (b,0) (b,1) (b,a) (b,b) (c,0) (c,1) (c,a) (c,b) (c,c).
+    if (values == nullptr) {
+      rows[0] = 0; cols[0] = 0;
+      rows[1] = 1; cols[1] = 0;
+      rows[2] = 1; cols[2] = 1;
+      Ipopt::Index e = 3;
+      for (std::size_t k = 0; k < steps_.size(); ++k) {
+        for (int r = 2; r < kLocal; ++r) {
+          const auto row = static_cast<Ipopt::Index>(r + 3 * k);
+          for (int cidx = 0; cidx <= r; ++cidx, ++e) {
+            rows[e] = row;
+            cols[e] = cidx < 2 ? cidx : static_cast<Ipopt::Index>(cidx + 3 * k);
+          }
+        }
+      }
+      return true;
+    }
+    values[0] = values[1] = values[2] = 0.0;
+    Ipopt::Index e = 3;
+    for (std::size_t k = 0; k < steps_.size(); ++k) {
+      const double local[kLocal] = {x[0], x[1], x[2 + 3 * k], x[3 + 3 * k], x[4 + 3 * k]};
+      double h[kLocal * kLocal];
+      step_hessian(config_, speed_, steps_[k], local, lambda + kPerStep * k, h);
+      values[0] += h[0];
+      values[1] += h[1 * kLocal + 0];
+      values[2] += h[1 * kLocal + 1];
+      for (int r = 2; r < kLocal; ++r)
+        for (int cidx = 0; cidx <= r; ++cidx) values[e++] = h[r * kLocal + cidx];
+      // The objective and the Lyapunov constraint: squares of w_next.
+      const double w_next_weight = (full_ ? (k >= 1 ? 2.0 * obj_factor : 2.0 * lambda[m - 1]) : 2.0 * obj_factor);
+      values[e - 1] += w_next_weight;  // (c, c)
+    }
+    if (!full_) {  // the start problem's regularisation
+      values[0] += obj_factor * 2e-6 / (config_.limits.step_angle_max * config_.limits.step_angle_max);
+      values[2] += obj_factor * 2e-6 / (config_.limits.push_off_max * config_.limits.push_off_max);
+    }
+    return true;
+  }
+
   void finalize_solution(Ipopt::SolverReturn status, Ipopt::Index n, const Ipopt::Number* x, const Ipopt::Number*,
                          const Ipopt::Number*, Ipopt::Index, const Ipopt::Number*, const Ipopt::Number*,
                          Ipopt::Number obj_value, const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
@@ -262,7 +323,7 @@ Ipopt::SmartPtr<Ipopt::IpoptApplication> make_solver(const NlpOptions& options) 
   app->Options()->SetNumericValue("tol", options.tolerance);
   app->Options()->SetNumericValue("constr_viol_tol", options.tolerance);
   app->Options()->SetIntegerValue("max_iter", options.max_iterations);
-  app->Options()->SetStringValue("hessian_approximation", "limited-memory");
+  app->Options()->SetStringValue("hessian_approximation", "exact");
   app->Options()->SetStringValue("mu_strategy", "adaptive");
   app->Options()->SetIntegerValue("print_level", 0);
   app->Options()->SetStringValue("sb", "yes");
@@ -454,6 +515,18 @@ std::array<std::array<double, 5>, 7> step_constraint_jacobian(const Config& conf
   std::array<std::array<double, 5>, 7> out;
   for (int r = 0; r < kPerStep; ++r)
     for (int v = 0; v < kLocal; ++v) out[static_cast<std::size_t>(r)][static_cast<std::size_t>(v)] = rows[r * kLocal + v];
+  return out;
+}
+
+std::array<std::array<double, 5>, 5> step_constraint_hessian(const Config& config, double speed,
+                                                             const std::array<int, 4>& sign,
+                                                             const std::array<double, 5>& local,
+                                                             const std::array<double, 7>& multipliers) {
+  double h[kLocal * kLocal];
+  step_hessian(config, speed, sign, local.data(), multipliers.data(), h);
+  std::array<std::array<double, 5>, 5> out;
+  for (int i = 0; i < kLocal; ++i)
+    for (int j = 0; j < kLocal; ++j) out[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)] = h[i * kLocal + j];
   return out;
 }
 

@@ -35,6 +35,28 @@ TEST(Nlp, JacobianMatchesCentralDifferences) {
   }
 }
 
+TEST(Nlp, HessianMatchesCentralDifferencesOfTheJacobian) {
+  const Config c = code_config();
+  const std::array<double, 5> x = {0.3, 6.0, 1.5, 1.6, 1.3};
+  const std::array<double, 7> lambda = {0.7, -1.3, 0.4, 2.0, -0.5, 1.1, 0.9};
+  for (const auto& sign : nlp_steps()) {
+    const auto hess = step_constraint_hessian(c, 1.1, sign, x, lambda);
+    for (std::size_t v = 0; v < 5; ++v) {
+      auto hi = x, lo = x;
+      const double h = 1e-6;
+      hi[v] += h;
+      lo[v] -= h;
+      const auto a = step_constraint_jacobian(c, 1.1, sign, hi), b = step_constraint_jacobian(c, 1.1, sign, lo);
+      for (std::size_t u = 0; u < 5; ++u) {
+        double fd = 0.0;
+        for (std::size_t r = 0; r < 7; ++r) fd += lambda[r] * (a[r][u] - b[r][u]) / (2 * h);
+        EXPECT_NEAR(hess[u][v], fd, 1e-5) << "entry " << u << "," << v;
+        EXPECT_NEAR(hess[u][v], hess[v][u], 1e-12);
+      }
+    }
+  }
+}
+
 TEST(Nlp, ConstraintsVanishOnTheModelsOwnStep) {
   const Config c = code_config();
   const Disturbance& d = c.disturbance;

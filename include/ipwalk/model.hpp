@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 namespace ipwalk {
@@ -83,6 +84,17 @@ double scalar_value(const Jet& j) {
   return j.a;
 }
 
+/// A double as the scalar type T, also for nested types such as
+/// ceres::Jet<ceres::Jet<double>> (second derivatives), which take no double.
+template <typename T>
+T constant(double x) {
+  if constexpr (std::is_constructible_v<T, double>) {
+    return T(x);
+  } else {
+    return T(constant<typename T::Scalar>(x));
+  }
+}
+
 /// The quantities of a step that depend only on the applied step angle and
 /// the true leg length. Computing them once lets the speed/push-off corners of
 /// an interval box share the trigonometry; `step` below is the only place the
@@ -105,12 +117,12 @@ StepGeometry<T> step_geometry(const T& step_angle, const T& leg_length, const Wa
   using std::sqrt;
   // Constants as T, so that scalar types without mixed double arithmetic
   // (ceres::Jet over intervals) work too.
-  const T one(1.0), two(2.0);
-  const T gravity_over_leg = T(walker.gravity) / leg_length;
+  const T one = constant<T>(1.0), two = constant<T>(2.0);
+  const T gravity_over_leg = constant<T>(walker.gravity) / leg_length;
   const T cos_angle = cos(step_angle);
   const T drop = two * gravity_over_leg * (one - cos_angle);
   const T sin_twice = sin(two * step_angle);
-  const T mass_leg = T(walker.mass) * leg_length;
+  const T mass_leg = constant<T>(walker.mass) * leg_length;
   return StepGeometry<T>{drop,
                          cos(two * step_angle),
                          sin_twice,

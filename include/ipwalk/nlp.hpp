@@ -1,7 +1,7 @@
 // The paper's controller design (MODEL.md §4) as a faithful baseline: one
-// nonlinear program per table speed, solved with Ipopt, with exact first
-// derivatives from ceres::Jet through the same templated step map; and the
-// paper's own (sampling) verification of a table.
+// nonlinear program per table speed, solved with Ipopt, with exact first and
+// second derivatives from (nested) ceres::Jet through the same templated step
+// map; and the paper's own (sampling) verification of a table.
 #pragma once
 
 #include <array>
@@ -29,6 +29,13 @@ std::array<double, 7> step_constraint_values(const Config& config, double speed,
 std::array<std::array<double, 5>, 7> step_constraint_jacobian(const Config& config, double speed,
                                                               const std::array<int, 4>& sign,
                                                               const std::array<double, 5>& local);
+
+/// The multiplier-weighted sum of their Hessians (5 x 5), as handed to Ipopt
+/// (nested ceres::Jet: exact second derivatives of the same templates).
+std::array<std::array<double, 5>, 5> step_constraint_hessian(const Config& config, double speed,
+                                                             const std::array<int, 4>& sign,
+                                                             const std::array<double, 5>& local,
+                                                             const std::array<double, 7>& multipliers);
 
 struct NlpOptions {
   double tolerance = 1e-6;      ///< Ipopt tol and constr_viol_tol (the paper's 1e-6)
