@@ -365,13 +365,7 @@ std::array<double, 2> start_control(const Config& config, double speed, double t
   problem.SetParameterUpperBound(x, 0, config.limits.step_angle_max);
   problem.SetParameterLowerBound(x, 1, 0.0);
   problem.SetParameterUpperBound(x, 1, config.limits.push_off_max);
-  ceres::Solver::Options options;
-  options.linear_solver_type = ceres::DENSE_QR;
-  options.max_num_iterations = 100;
-  options.function_tolerance = 1e-14;
-  options.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
-  ceres::Solve(options, &problem, &summary);
+  detail::solve_small(problem, 100, 1e-14);
   return {x[0], x[1]};
 }
 

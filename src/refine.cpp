@@ -4,6 +4,8 @@
 
 #include <ceres/ceres.h>
 
+#include "ipwalk/detail/search.hpp"
+
 namespace ipwalk {
 namespace {
 
@@ -72,13 +74,7 @@ Control<double> refine_node(const Config& config, double measured, double target
     if (!(box.step_angle_hi > box.step_angle_lo)) held.push_back(1);
     problem.SetManifold(x, new ceres::SubsetManifold(2, held));
   }
-  ceres::Solver::Options options;
-  options.linear_solver_type = ceres::DENSE_QR;
-  options.max_num_iterations = 50;
-  options.function_tolerance = 1e-10;
-  options.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
-  ceres::Solve(options, &problem, &summary);
+  detail::solve_small(problem, 50, 1e-10);
   const Control<double> refined{std::clamp(x[0], box.push_off_lo, box.push_off_hi),
                                 std::clamp(x[1], box.step_angle_lo, box.step_angle_hi)};
   return corner_objective(config, measured, target, refined) <= corner_objective(config, measured, target, start)

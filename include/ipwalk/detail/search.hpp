@@ -1,6 +1,7 @@
-// Internal: local minimisation of a smooth function of (true speed, dl, dp,
-// dphi, dw) over a box, with Ceres' gradient solver and derivatives by Jet.
-// Used by the verifier's counterexample search and the paper's check.
+// Internal: small Ceres solves. Local minimisation of a smooth function of
+// (true speed, dl, dp, dphi, dw) over a box, with Ceres' gradient solver and
+// derivatives by Jet (the verifier's counterexample search, the paper's
+// check), and small bounded least-squares problems.
 #pragma once
 
 #include <array>
@@ -47,6 +48,18 @@ void minimise_in_box(const SearchBox& box, const F& f, std::array<double, 5>& z,
   options.logging_type = ceres::SILENT;
   ceres::GradientProblemSolver::Summary summary;
   ceres::Solve(options, problem, z.data(), &summary);
+}
+
+/// Solves a small dense least-squares problem quietly (Ceres' trust region,
+/// dense QR): the refinement and the NLP's start problem.
+inline void solve_small(ceres::Problem& problem, int iterations, double function_tolerance) {
+  ceres::Solver::Options options;
+  options.linear_solver_type = ceres::DENSE_QR;
+  options.max_num_iterations = iterations;
+  options.function_tolerance = function_tolerance;
+  options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, &problem, &summary);
 }
 
 }  // namespace ipwalk::detail
