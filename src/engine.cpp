@@ -272,7 +272,7 @@ void WalkerModel::transitions(int cell, std::span<CellTransition> out) const {
         const auto k = static_cast<std::size_t>(i);
         if (!done[k]) {
           for (std::size_t piece = 0; piece < geometry_[j].size() && row[k].fall_free(); ++piece)
-            row[k].merge(enclose_step_corners(slow[piece], fast[piece], push[k], geometry_[j][piece]));
+            row[k].merge(enclose_step_corners(slow[piece], fast[piece], push[k], geometry_[j][piece], true));
           done[k] = true;
         }
         return row[k];

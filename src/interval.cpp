@@ -100,7 +100,8 @@ PieceSwing swing_down(double speed, const AnglePiece& piece) {
 // Hot loop of the engine and the verifier: inline the interval and Jet
 // arithmetic into it (GCC's flatten), which roughly halves its cost.
 [[gnu::flatten]] StepEnclosure enclose_step_corners(const PieceSwing& slow, const PieceSwing& fast,
-                                                    const Interval& push_off, const AnglePiece& piece) {
+                                                    const Interval& push_off, const AnglePiece& piece,
+                                                    bool next_if_fall_free_only) {
   // For fixed (phi, l) with phi in (0, 45 deg) and speed >= 0: speed_minus
   // rises with speed; speed_plus, speed_next and the fall_back margin rise with
   // speed and push-off; flight_early falls with speed; flight_late falls with
@@ -135,6 +136,7 @@ PieceSwing swing_down(double speed, const AnglePiece& piece) {
                           piece).lower();
   e.margin_hi[fb] = tight(fall_back_margin(plus_high_center, piece.center), fall_back_margin(plus_high_over, piece.over),
                           piece).upper();
+  if (next_if_fall_free_only && !e.fall_free()) return e;
   if (e.margin_hi[fb] > 0.0) {
     // Every fall-free point has w_plus above the fall-back limit, where eq. 3
     // rises with w_plus, so the fast, strong corner bounds it from above...

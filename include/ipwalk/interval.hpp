@@ -201,8 +201,11 @@ struct PieceSwing {
 PieceSwing swing_down(double speed, const AnglePiece& piece);
 
 /// Corner enclosure over a monotone piece for true speeds between the two
-/// speeds whose swings are given, and the push-off interval.
+/// speeds whose swings are given, and the push-off interval. With
+/// `next_if_fall_free_only`, the next-speed enclosure is left empty unless
+/// the whole box is proved fall-free (the engine needs no more, and saves
+/// the work).
 StepEnclosure enclose_step_corners(const PieceSwing& slow, const PieceSwing& fast, const Interval& push_off,
-                                   const AnglePiece& piece);
+                                   const AnglePiece& piece, bool next_if_fall_free_only = false);
 
 }  // namespace ipwalk
