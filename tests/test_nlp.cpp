@@ -19,17 +19,24 @@ TEST(Nlp, SeventeenStepsFiftyThreeVariables) {
     for (int s : steps[k]) EXPECT_EQ(std::abs(s), 1);
 }
 
+/// The test point of the derivative checks, and f evaluated at it with
+/// coordinate v moved by -h and +h.
+const std::array<double, 5> kPoint = {0.3, 6.0, 1.5, 1.6, 1.3};
+template <typename F>
+auto around(const F& f, std::size_t v, double h) {
+  auto lo = kPoint, hi = kPoint;
+  lo[v] -= h;
+  hi[v] += h;
+  return std::make_pair(f(lo), f(hi));
+}
+
 TEST(Nlp, JacobianMatchesCentralDifferences) {
   const Config c = code_config();
-  const std::array<double, 5> x = {0.3, 6.0, 1.5, 1.6, 1.3};
+  const double h = 1e-6;
   for (const auto& sign : nlp_steps()) {
-    const auto jac = step_constraint_jacobian(c, 1.1, sign, x);
+    const auto jac = step_constraint_jacobian(c, 1.1, sign, kPoint);
     for (std::size_t v = 0; v < 5; ++v) {
-      auto hi = x, lo = x;
-      const double h = 1e-6;
-      hi[v] += h;
-      lo[v] -= h;
-      const auto a = step_constraint_values(c, 1.1, sign, hi), b = step_constraint_values(c, 1.1, sign, lo);
+      const auto [b, a] = around([&](const std::array<double, 5>& x) { return step_constraint_values(c, 1.1, sign, x); }, v, h);
       for (std::size_t r = 0; r < 7; ++r) EXPECT_NEAR(jac[r][v], (a[r] - b[r]) / (2 * h), 1e-6) << "row " << r << " var " << v;
     }
   }
@@ -37,16 +44,12 @@ TEST(Nlp, JacobianMatchesCentralDifferences) {
 
 TEST(Nlp, HessianMatchesCentralDifferencesOfTheJacobian) {
   const Config c = code_config();
-  const std::array<double, 5> x = {0.3, 6.0, 1.5, 1.6, 1.3};
   const std::array<double, 7> lambda = {0.7, -1.3, 0.4, 2.0, -0.5, 1.1, 0.9};
+  const double h = 1e-6;
   for (const auto& sign : nlp_steps()) {
-    const auto hess = step_constraint_hessian(c, 1.1, sign, x, lambda);
+    const auto hess = step_constraint_hessian(c, 1.1, sign, kPoint, lambda);
     for (std::size_t v = 0; v < 5; ++v) {
-      auto hi = x, lo = x;
-      const double h = 1e-6;
-      hi[v] += h;
-      lo[v] -= h;
-      const auto a = step_constraint_jacobian(c, 1.1, sign, hi), b = step_constraint_jacobian(c, 1.1, sign, lo);
+      const auto [b, a] = around([&](const std::array<double, 5>& x) { return step_constraint_jacobian(c, 1.1, sign, x); }, v, h);
       for (std::size_t u = 0; u < 5; ++u) {
         double fd = 0.0;
         for (std::size_t r = 0; r < 7; ++r) fd += lambda[r] * (a[r][u] - b[r][u]) / (2 * h);
