@@ -233,11 +233,9 @@ WalkerModel::WalkerModel(const Config& config, int speed_cells, int push_off_ste
   split.leg_pieces = 1;
   for (double phi : step_angle_) {
     // The push-off of the prepared controls is not used: the engine sweeps it.
-    PreparedControls prepared = prepare_controls(Interval(0.0), Interval(phi) + Interval(-d.step_angle, d.step_angle), leg,
-                                                 config.walker, split);
-    monotone_.push_back(std::all_of(prepared.pieces.begin(), prepared.pieces.end(),
-                                    [](const AnglePiece& p) { return p.monotone; }));
-    geometry_.push_back(std::move(prepared.pieces));
+    geometry_.push_back(prepare_controls(Interval(0.0), Interval(phi) + Interval(-d.step_angle, d.step_angle), leg,
+                                         config.walker, split)
+                            .pieces);
   }
 }
 
@@ -261,7 +259,7 @@ void WalkerModel::transitions(int cell, std::span<CellTransition> out) const {
   const int n = static_cast<int>(push_off_.size());
   for (std::size_t j = 0; j < step_angle_.size(); ++j) {
     std::fill(row.begin(), row.end(), StepEnclosure{});
-    if (monotone_[j]) {
+    if (std::all_of(geometry_[j].begin(), geometry_[j].end(), [](const AnglePiece& p) { return p.monotone; })) {
       std::vector<PieceSwing> slow, fast;
       for (const auto& g : geometry_[j]) {
         slow.push_back(swing_down(true_lo, g));
@@ -283,23 +281,20 @@ void WalkerModel::transitions(int cell, std::span<CellTransition> out) const {
       // and evaluate only inside. (Rounding can make the computed bounds
       // slightly non-monotone at the ends; the engine may then miss a
       // borderline control, never admit an unproved one.)
-      int first = 0, last = n - 1;
-      {
-        int lo = 0, hi = n;  // first i whose fall_back margin is proved
-        while (lo < hi) {
-          const int mid = (lo + hi) / 2;
-          if (eval(mid).margin_lo[fb] > 0.0) hi = mid; else lo = mid + 1;
-        }
-        first = lo;
-        lo = first - 1;
-        hi = n - 1;  // last i whose heel_strike and flight_late margins are proved
-        while (lo < hi) {
-          const int mid = (lo + hi + 1) / 2;
-          const StepEnclosure& e = eval(mid);
-          if (e.margin_lo[hs] > 0.0 && e.margin_lo[fl] > 0.0) lo = mid; else hi = mid - 1;
-        }
-        last = lo;
+      int lo = 0, hi = n;  // first i whose fall_back margin is proved
+      while (lo < hi) {
+        const int mid = (lo + hi) / 2;
+        if (eval(mid).margin_lo[fb] > 0.0) hi = mid; else lo = mid + 1;
       }
+      const int first = lo;
+      lo = first - 1;
+      hi = n - 1;  // last i whose heel_strike and flight_late margins are proved
+      while (lo < hi) {
+        const int mid = (lo + hi + 1) / 2;
+        const StepEnclosure& e = eval(mid);
+        if (e.margin_lo[hs] > 0.0 && e.margin_lo[fl] > 0.0) lo = mid; else hi = mid - 1;
+      }
+      const int last = lo;
       for (int i = 0; i < n; ++i) {
         if (i < first || i > last) {
           row[static_cast<std::size_t>(i)] = StepEnclosure{};

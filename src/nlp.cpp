@@ -344,11 +344,8 @@ struct StartResiduals {
   std::array<double, 2> regularise;  ///< (phi, p)
   template <typename T>
   bool operator()(const T* x, T* r) const {  // x = (phi, p)
-    using std::sqrt;
     const StepGeometry<T> g = step_geometry(x[0], T(config.walker.leg_length), config.walker);
-    const T plus = speed_after_strike(swing_down(T(speed), g), x[1], g);
-    const T radicand = plus * plus - g.drop;  // eq. 3 kept off 0 where the step would fall back
-    r[0] = (radicand > T(1e-12) ? swing_up(plus, g) : sqrt(T(1e-12))) - T(target);
+    r[0] = swing_up_or_stall(speed_after_strike(swing_down(T(speed), g), x[1], g), g) - T(target);
     r[1] = 1e-3 * (x[0] - regularise[0]) / config.limits.step_angle_max;
     r[2] = 1e-3 * (x[1] - regularise[1]) / config.limits.push_off_max;
     return true;

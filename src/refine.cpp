@@ -17,7 +17,6 @@ struct CornerResiduals {
 
   template <typename T>
   bool operator()(const T* control, T* residual) const {
-    using std::max;
     const Disturbance& d = config.disturbance;
     int k = 0;
     for (double sl : {-1.0, 1.0})
@@ -27,13 +26,8 @@ struct CornerResiduals {
             const double speed = std::max(0.0, measured + sw * d.speed);  // w0' = w0 + dw
             const T leg(config.walker.leg_length + sl * d.leg_length);
             const StepGeometry<T> g = step_geometry(T(control[1] + sa * d.step_angle), leg, config.walker);
-            const Swing<T> swing = swing_down(T(speed), g);
-            const Step<T> s = step_from_swing(swing, control[0] + sp * d.push_off, g);
-            // Where a corner would fall back, count it as w_next = 0 (the
-            // radicand of eq. 3 kept off 0 so that its derivative stays finite).
-            const T radicand = s.speed_plus * s.speed_plus - g.drop;
-            using std::sqrt;
-            residual[k++] = (radicand > T(1e-12) ? s.speed_next : sqrt(T(1e-12))) - T(target);
+            const T plus = speed_after_strike(swing_down(T(speed), g), control[0] + sp * d.push_off, g);
+            residual[k++] = swing_up_or_stall(plus, g) - T(target);
           }
     return true;
   }

@@ -153,7 +153,6 @@ class WalkerModel {
   /// Trigonometry of each step-angle grid point's actuation box, split in pieces.
   static constexpr int kAnglePieces = 2;
   std::vector<std::vector<AnglePiece>> geometry_;
-  std::vector<bool> monotone_;
 };
 
 /// The engine's controller for one target, before refinement.

@@ -186,6 +186,16 @@ T swing_up(const T& speed_plus, const StepGeometry<T>& geometry) {
   return sqrt(speed_plus * speed_plus - geometry.drop);  // eq. 3
 }
 
+/// eq. 3 for optimisers: where the step would not reach the next mid-stance
+/// it counts as w_next = 0 (the radicand kept off 0, so that the derivative
+/// stays finite). Used by the refinement and the NLP's start problem.
+template <typename T>
+T swing_up_or_stall(const T& speed_plus, const StepGeometry<T>& geometry) {
+  using std::sqrt;
+  const T floor = constant<T>(1e-12);
+  return speed_plus * speed_plus - geometry.drop > floor ? swing_up(speed_plus, geometry) : T(sqrt(floor));
+}
+
 /// The leg must stay loaded before push-off (eq. 4).
 template <typename T>
 T flight_early_margin(const Swing<T>& swing, const StepGeometry<T>& geometry) {
