@@ -145,7 +145,9 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
                                    : "the engine finds speeds from which no control stays robustly safe";
       }
       std::vector<Control<double>> controls = engine.node_controls;
-      std::vector<bool> refined(nodes.size(), false);
+      // One byte per node, not vector<bool>: the refinement writes its
+      // entries from several threads, and vector<bool> packs them into shared words.
+      std::vector<char> refined(nodes.size(), 0);
       if (options.refine) {
         detail::parallel_for(nodes.size(), options.threads, [&](std::size_t k) {
           const auto& b = engine.node_boxes[k];
@@ -162,12 +164,12 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
         // keep whichever table has the better certificate.
         const auto windows = trouble_windows(cert, config.disturbance.speed);
         std::vector<Control<double>> fallback = controls;
-        std::vector<bool> still_refined = refined;
+        std::vector<char> still_refined = refined;
         bool changed = false;
         for (std::size_t k = 0; k < nodes.size(); ++k) {
           if (refined[k] && node_touches(nodes, k, windows)) {
             fallback[k] = engine.node_controls[k];
-            still_refined[k] = false;
+            still_refined[k] = 0;
             changed = true;
           }
         }
@@ -183,7 +185,7 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
       }
       DesignedController candidate{controller_name(config, target), target, table, cert, points, 0, 0, "", 0.0};
       candidate.inserted_points = static_cast<int>(nodes.size()) - points;
-      candidate.refined_nodes = static_cast<int>(std::count(refined.begin(), refined.end(), true));
+      candidate.refined_nodes = static_cast<int>(std::count(refined.begin(), refined.end(), 1));
       const bool improved = !best || better_certificate(cert, best->certificate);
       if (improved) best = candidate;
       stalled = improved ? 0 : stalled + 1;
