@@ -27,13 +27,19 @@ add_library(ipwalk_core
   src/interval.cpp
   src/table.cpp
   src/io.cpp
+  src/closed_loop.cpp
   src/verify.cpp
   src/simulate.cpp
   src/engine.cpp
-  src/refine.cpp
+  src/window.cpp
+  src/synthesis.cpp
+  src/extract.cpp
+  src/front.cpp
+  src/bounds.cpp
   src/design.cpp
   src/nlp.cpp
   src/compare.cpp
+  src/limits.cpp
 )
 target_include_directories(ipwalk_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # -fno-math-errno lets sqrt inline and repeated cos calls merge; it changes no

@@ -5,9 +5,10 @@
 #include <random>
 #include <string>
 
+#include "ipwalk/bounds.hpp"
 #include "ipwalk/design.hpp"
-#include "ipwalk/engine.hpp"
 #include "ipwalk/interval.hpp"
+#include "ipwalk/limits.hpp"
 #include "ipwalk/io.hpp"
 #include "ipwalk/model.hpp"
 #include "ipwalk/nlp.hpp"
@@ -29,7 +30,7 @@ const Config& code() {
 
 /// A certified table for the medium target (designed once, reused).
 const ControllerTable& designed_table() {
-  static const ControllerTable t = design(paper(), {paper().targets[1]}).controllers.front().table;
+  static const ControllerTable t = *design(paper(), {paper().targets[1]}).controllers.front().table;
   return t;
 }
 
@@ -83,16 +84,33 @@ void BM_VerifyTable(benchmark::State& state) {
 }
 BENCHMARK(BM_VerifyTable)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-void BM_EngineTransitions(benchmark::State& state) {
+/// The design engine's level sets for one goal (medium target, a goal 1.2 x
+/// the narrowest): items = goals.
+void BM_LevelSets(benchmark::State& state) {
   const Config& c = paper();
-  for (auto _ : state) {
-    const WalkerModel model(c, static_cast<int>(state.range(0)), c.engine.push_off_steps, c.engine.step_angle_steps);
-    benchmark::DoNotOptimize(compute_transitions(model));
-  }
+  const WindowModel model = design_model(c, design_resolution(c));
+  const Synthesis s(model, {1.25, 1.65}, design_front_options(c, design_resolution(c), VerifyOptions{}).synthesis);
+  for (auto _ : state) benchmark::DoNotOptimize(s.levels());
+  state.SetItemsProcessed(state.iterations());
 }
-BENCHMARK(BM_EngineTransitions)->Arg(128)->Arg(512)->Arg(2048)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+BENCHMARK(BM_LevelSets)->Unit(benchmark::kMillisecond);
 
-/// Designing and certifying the paper's three controllers, end to end.
+/// The proved lower bound on the goal width, one target.
+void BM_WidthBound(benchmark::State& state) {
+  const Config& c = paper();
+  for (auto _ : state) benchmark::DoNotOptimize(width_lower_bound(c, c.targets[static_cast<std::size_t>(state.range(0))]));
+}
+BENCHMARK(BM_WidthBound)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+
+/// `ipwalk limits` for the three targets: proofs and certified controllers.
+void BM_LimitsThree(benchmark::State& state) {
+  const Config& c = state.range(0) == 0 ? paper() : code();
+  for (auto _ : state) benchmark::DoNotOptimize(limits(c, {}));
+}
+BENCHMARK(BM_LimitsThree)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+
+/// Designing and certifying the paper's three controllers, end to end (with
+/// the proved lower bounds `ipwalk design` reports beside them).
 void BM_DesignThree(benchmark::State& state) {
   const Config& c = state.range(0) == 0 ? paper() : code();
   for (auto _ : state) benchmark::DoNotOptimize(design(c, {}));

@@ -17,10 +17,10 @@ disturbance:            # half-widths of the box D
   speed: 0.12786711852544425          # rad/s = 0.05 speed_max
 # The paper's slow, medium and fast targets: 0.2, 0.4, 0.6 sqrt(g/l).
 targets: [0.6393355926272212, 1.2786711852544423, 1.9180067778816634]
-table_points: 50
+table_points: 50          # nodes of the paper's NLP tables (ipwalk nlp)
 verify:
-  cells: 1000
-engine:
-  speed_cells: 512
-  push_off_steps: 64
-  step_angle_steps: 64
+  cells: 1000             # true-speed cells of the certified verifier
+engine:                   # the design engine of ipwalk design and ipwalk limits
+  step_angle_steps: 128   # commanded step angles on its grid
+  measured_pieces: 8      # measured-speed pieces per speed error dw
+  max_nodes: 100          # most nodes of a designed table

@@ -41,7 +41,6 @@ std::vector<TargetComparison> compare(const Config& config, const CompareOptions
   }
   DesignOptions d;
   d.threads = options.threads;
-  if (options.points > 0) d.points = options.points;
   const DesignReport engine = design(config, config.targets, d);
   std::vector<TargetComparison> out;
   for (std::size_t k = 0; k < config.targets.size(); ++k) {
@@ -50,9 +49,15 @@ std::vector<TargetComparison> compare(const Config& config, const CompareOptions
     TargetComparison c;
     c.name = e.name;
     c.target = target;
-    // The engine's time: its share of the shared transitions plus its own.
-    const double engine_seconds = e.seconds + engine.transition_seconds / static_cast<double>(config.targets.size());
-    c.methods.push_back(measure(config, e.table, target, "engine", engine_seconds, options));
+    if (e.table) {
+      c.methods.push_back(measure(config, *e.table, target, "engine", e.seconds, options));
+    } else {
+      MethodMeasure none;
+      none.method = "engine";
+      none.note = e.note;
+      none.design_seconds = e.seconds;
+      c.methods.push_back(none);
+    }
     const NlpTable nlp = design_nlp(config, target, options.points > 0 ? options.points : config.table_points);
     if (const auto table = nlp.table()) {
       c.methods.push_back(measure(config, *table, target, "NLP", nlp.seconds, options));

@@ -4,10 +4,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <tuple>
 
 #include "ipwalk/detail/parallel.hpp"
+#include "ipwalk/extract.hpp"
 #include "ipwalk/io.hpp"
-#include "ipwalk/refine.hpp"
 
 namespace ipwalk {
 namespace {
@@ -21,75 +22,215 @@ std::string controller_name(const Config& config, double target) {
   return buf;
 }
 
-ControllerTable make_table(const std::vector<double>& nodes, const std::vector<Control<double>>& controls) {
-  std::vector<double> p, phi;
-  for (const auto& u : controls) {
-    p.push_back(u.push_off);
-    phi.push_back(u.step_angle);
-  }
-  return ControllerTable(nodes, p, phi, "designed table");
-}
-
-/// A cell the design must still fix: not proved fall-free, not viable, or
-/// (once everything is safe) not proved to reach the goal set.
-bool trouble(const VerifyReport& r, const CellResult& c) {
-  if (c.status != CellStatus::safe || !c.viable) return true;
-  return r.certified && !c.steps_to_goal;
-}
-
-/// Measured-speed windows in which the table's controls decide a trouble
-/// cell: [lo - dw, hi + dw].
-std::vector<std::array<double, 2>> trouble_windows(const VerifyReport& r, double dw) {
-  std::vector<std::array<double, 2>> windows;
-  for (const CellResult& c : r.cells) {
-    if (!trouble(r, c)) continue;
-    const double lo = c.lo - dw, hi = c.hi + dw;
-    if (!windows.empty() && lo <= windows.back()[1]) {
-      windows.back()[1] = std::max(windows.back()[1], hi);
-    } else {
-      windows.push_back({lo, hi});
-    }
-  }
-  return windows;
-}
-
-bool node_touches(const std::vector<double>& nodes, std::size_t k, const std::vector<std::array<double, 2>>& windows) {
-  const double lo = k == 0 ? -1e300 : nodes[k - 1], hi = k + 1 == nodes.size() ? 1e300 : nodes[k + 1];
-  return std::any_of(windows.begin(), windows.end(), [&](const auto& w) { return w[0] < hi && w[1] > lo; });
-}
-
-/// What the design wants, in order: certified, then every speed proved to
-/// reach the goal, then fewer trouble cells, then fewer worst-case steps,
-/// then a narrower goal set.
-bool better_certificate(const VerifyReport& a, const VerifyReport& b) {
-  if (a.certified != b.certified) return a.certified;
-  const bool arrives_a = a.max_steps_to_goal.has_value(), arrives_b = b.max_steps_to_goal.has_value();
-  if (arrives_a != arrives_b) return arrives_a;
-  const auto count = [](const VerifyReport& r) {
-    return std::count_if(r.cells.begin(), r.cells.end(), [&](const CellResult& c) { return trouble(r, c); });
-  };
-  if (count(a) != count(b)) return count(a) < count(b);
-  if (arrives_a && *a.max_steps_to_goal != *b.max_steps_to_goal) return *a.max_steps_to_goal < *b.max_steps_to_goal;
-  const auto width = [](const VerifyReport& r) { return r.goal_set ? (*r.goal_set)[1] - (*r.goal_set)[0] : 1e300; };
-  return width(a) < width(b);
-}
-
-bool done(const VerifyReport& r) { return r.certified && r.max_steps_to_goal.has_value(); }
-
-std::string why_not(const VerifyReport& r) {
-  std::size_t fails = 0, unknown = 0, not_viable = 0;
-  for (const CellResult& c : r.cells) {
-    fails += c.status == CellStatus::fails;
-    unknown += c.status == CellStatus::unknown;
-    not_viable += c.status == CellStatus::safe && !c.viable;
-  }
-  char buf[256];
-  std::snprintf(buf, sizeof buf, "%zu cells refuted, %zu unproved, %zu fall-free but not viable (of %zu)", fails, unknown,
-                not_viable, r.cells.size());
+std::string fixed(double x, int digits = 3) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, x);
   return buf;
 }
 
+/// What the design wants of a certificate: certified, every speed proved to
+/// arrive, within the asked number of steps.
+bool meets(const VerifyReport& r, std::optional<int> max_steps) {
+  return r.certified && r.max_steps_to_goal && (!max_steps || *r.max_steps_to_goal <= *max_steps);
+}
+
+double width_of(const Range& r) { return r[1] - r[0]; }
+
+/// The narrowest goal of the front within the asked steps, its width pushed
+/// down by bisection against the next narrower front point.
+std::optional<GoalChoice> choose(const WindowModel& model, double target, const std::vector<FrontPoint>& front,
+                                 const Range& narrowest, std::optional<int> max_steps, const FrontOptions& fo) {
+  // front: steps ascending, widths descending.
+  const auto fits = [&](const FrontPoint& p) { return !max_steps || p.max_steps <= *max_steps; };
+  auto it = std::find_if(front.rbegin(), front.rend(), fits);  // the narrowest that fits
+  if (it == front.rend()) return std::nullopt;
+  GoalChoice best{it->goal_set, it->max_steps};
+  // The next narrower point of the front needs more steps; below the
+  // narrowest invariant goal nothing is invariant.
+  double fails = it != front.rbegin() ? (it - 1)->width : width_of(narrowest);
+  for (int i = 0; i < 4; ++i) {
+    const double w = 0.5 * (fails + width_of(best.goal));
+    const std::optional<GoalChoice> g = best_goal_of_width(model, target, w, fo);
+    if (g && (!max_steps || g->steps <= *max_steps)) best = *g;
+    else fails = w;
+  }
+  return best;
+}
+
+DesignedController design_target(const Config& config, const WindowModel& model, double target,
+                                 const DesignOptions& options, const VerifyOptions& verify_options) {
+  const auto start = Clock::now();
+  DesignedController out;
+  out.name = controller_name(config, target);
+  out.target = target;
+  out.max_steps = options.max_steps;
+  const FrontOptions fo = design_front_options(config, design_resolution(config), verify_options);
+  out.narrowest = narrowest_invariant_goal(model, target, fo);
+  if (!out.narrowest) {
+    out.note = "the design engine finds no invariant goal set around the target";
+    out.seconds = since(start);
+    return out;
+  }
+  for (const GoalChoice& g : goal_front(model, target, *out.narrowest, options.excesses, fo)) {
+    out.front.push_back({g.steps, g.goal, width_of(g.goal)});
+  }
+  std::optional<GoalChoice> goal = choose(model, target, out.front, *out.narrowest, options.max_steps, fo);
+  if (!goal && !out.front.empty()) {
+    // Nothing within the asked steps: the fewest steps the engine found.
+    goal = GoalChoice{out.front.front().goal_set, out.front.front().max_steps};
+    out.note = "no goal set found within " + std::to_string(*options.max_steps) + " worst-case steps; the fewest are " +
+               std::to_string(goal->steps);
+  }
+  if (!goal) {
+    out.note = "the design engine finds no goal set that every speed enters";
+    out.seconds = since(start);
+    return out;
+  }
+
+  const int max_nodes = options.max_nodes.value_or(config.engine.max_nodes);
+  VerifyOptions quick = verify_options;
+  quick.search = false;
+  std::optional<DesignedController> best;
+  const auto rank = [](const DesignedController& x) {
+    // A table first, certified and arriving first, then fewer steps, then narrower.
+    const VerifyReport& r = x.certificate;
+    return std::make_tuple(!x.table, !(r.certified && r.max_steps_to_goal), r.max_steps_to_goal.value_or(1 << 20),
+                           r.goal_set ? width_of(*r.goal_set) : 1e300);
+  };
+  // What certificates teach: how far inside the goal the certified goal set
+  // lies. The first ring then enters that, and the goal is re-chosen for it.
+  FrontOptions entering = fo;
+  for (int attempt = 0; attempt <= options.attempts && goal; ++attempt) {
+    DesignedController c = certify_goal(config, model, entering, target, goal->goal, true, max_nodes, quick);
+    c.name = out.name;
+    c.max_steps = out.max_steps;
+    c.narrowest = out.narrowest;
+    c.front = out.front;
+    c.attempts = attempt;
+    if (c.note.empty()) c.note = out.note;
+    const bool good = c.table && meets(c.certificate, options.max_steps);
+    if (c.table && (!best || rank(c) < rank(*best))) best = c;
+    if (good) break;
+    std::array<double, 2>& inset = entering.synthesis.entry_inset;
+    bool learned = false;
+    if (c.table && c.certificate.certified && c.certificate.goal_set) {
+      const Range& found = *c.certificate.goal_set;
+      const double cell = config.limits.speed_max / verify_options.cells;
+      const std::array<double, 2> gap = {found[0] - goal->goal[0] + 0.5 * cell, goal->goal[1] - found[1] + 0.5 * cell};
+      for (std::size_t e = 0; e < 2; ++e) {
+        if (gap[e] > inset[e] + 0.25 * cell) {
+          inset[e] = gap[e];
+          learned = true;
+        }
+      }
+    }
+    // The same width if the certificate taught something, else a little
+    // wider: the narrowest goal there (with what was learned) within the steps.
+    double width = width_of(goal->goal) * (learned ? 1.0 : 1.03);
+    goal.reset();
+    for (int widen = 0; widen < 8 && !goal; ++widen, width *= 1.03) {
+      const std::optional<GoalChoice> g = best_goal_of_width(model, target, width, entering);
+      if (g && (!options.max_steps || g->steps <= *options.max_steps)) goal = g;
+    }
+  }
+  if (!best) {
+    out.note = "no table within " + std::to_string(max_nodes) + " nodes";
+    out.seconds = since(start);
+    return out;
+  }
+  DesignedController result = std::move(*best);
+  if (!result.certificate.certified) {
+    VerifyOptions full = verify_options;  // with counterexamples
+    result.certificate = verify(config, *result.table, target, full);
+  }
+  if (!meets(result.certificate, options.max_steps) && result.note.empty()) {
+    const VerifyReport& r = result.certificate;
+    result.note = !r.certified ? "not certified: " + fixed(100.0 * r.fails_fraction, 1) + " % of the speeds refuted, " +
+                                     fixed(100.0 * r.unknown_fraction, 1) + " % unproved"
+                  : !r.max_steps_to_goal ? "certified, but some speeds are not proved to reach the goal set"
+                                         : "certified within " + std::to_string(*r.max_steps_to_goal) +
+                                               " worst-case steps, not the " + std::to_string(*options.max_steps) +
+                                               " asked";
+  }
+  result.seconds = since(start);
+  return result;
+}
+
 }  // namespace
+
+EngineResolution design_resolution(const Config& config) { return {config.engine.measured_pieces, 0.03}; }
+
+EngineResolution fine_resolution(const Config& config) { return {4 * config.engine.measured_pieces, 0.01}; }
+
+WindowModel design_model(const Config& config, const EngineResolution& resolution) {
+  // Slack for what the engine cannot see: the blends between commands and
+  // extremes of D away from its corners.
+  const double slack = resolution.slack_share * config.disturbance.push_off + 5e-4;
+  return WindowModel(config, config.engine.step_angle_steps, DesignMargins{slack, slack});
+}
+
+FrontOptions design_front_options(const Config& config, const EngineResolution& resolution, const VerifyOptions& verify) {
+  FrontOptions fo;
+  const double dw = config.disturbance.speed;
+  fo.synthesis.piece_width = dw > 0.0 ? dw / resolution.measured_pieces : 0.0;
+  // Speeds outside the goal land this far inside their target: the verifier's
+  // cells there are this wide.
+  const int cells = verify.cells > 0 ? verify.cells : config.verify_cells;
+  fo.synthesis.ring_margin = 1.5 * config.limits.speed_max / cells;
+  fo.synthesis.goal_margin = 0.0;
+  return fo;
+}
+
+DesignedController certify_goal(const Config& config, const WindowModel& model, const FrontOptions& front,
+                                double target, const Range& goal, bool arrive, int max_nodes,
+                                const VerifyOptions& verify_options) {
+  const auto start = Clock::now();
+  DesignedController c;
+  c.name = controller_name(config, target);
+  c.target = target;
+  c.designed_goal = goal;
+  SynthesisOptions so = front.synthesis;
+  so.max_steps = front.max_steps;
+  const Synthesis synthesis(model, goal, so);
+  const LevelSets levels = synthesis.levels();
+  c.designed_steps = levels.steps().value_or(-1);
+  // Without arrival the speeds just outside the goal must still step into it
+  // (a ring on each side, wider than the verifier's cells), or the goal set
+  // the verifier finds leaks through them.
+  const double cell = config.limits.speed_max / std::max(1, verify_options.cells);
+  const bool ringed = levels.sets.size() >= 2 && (levels.sets[1][0] < goal[0] - 2 * cell || goal[0] <= 0.0) &&
+                      (levels.sets[1][1] > goal[1] + 2 * cell || goal[1] >= config.limits.speed_max);
+  if (levels.sets.empty() || !(levels.complete || (!arrive && ringed)) || !synthesis.goal_invariant()) {
+    c.note = arrive ? "the design engine's level sets do not reach every speed"
+                    : "the design engine finds no ring of speeds stepping into the goal";
+    c.seconds = since(start);
+    return c;
+  }
+  ExtractOptions eo;
+  eo.max_nodes = max_nodes;
+  eo.attain_from = target;
+  const std::optional<ExtractedTable> table = extract_table(synthesis, levels, eo);
+  if (!table) {
+    c.note = "no table within " + std::to_string(max_nodes) + " nodes";
+    c.seconds = since(start);
+    return c;
+  }
+  c.table = table->table;
+  c.certificate = verify(config, table->table, target, verify_options);
+  c.seconds = since(start);
+  return c;
+}
+
+std::vector<double> checked_targets(const Config& config, const std::vector<double>& targets, const std::string& command) {
+  const std::vector<double> out = targets.empty() ? config.targets : targets;
+  for (double t : out) {
+    if (!(t >= 0.0 && t <= config.limits.speed_max)) {
+      throw InputError(command + ": target " + std::to_string(t) + " is outside [0, speed_max = " +
+                       std::to_string(config.limits.speed_max) + "]");
+    }
+  }
+  return out;
+}
 
 std::string c_symbol(const std::string& name) {
   std::string s;
@@ -101,140 +242,72 @@ std::string c_symbol(const std::string& name) {
 DesignReport design(const Config& config, const std::vector<double>& targets_in, const DesignOptions& options,
                     const Progress& progress) {
   const auto start = Clock::now();
-  const auto say = [&](const std::string& message) {
-    if (progress) progress(message);
-  };
-  const std::vector<double> targets = targets_in.empty() ? config.targets : targets_in;
-  for (double t : targets) {
-    if (!(t >= 0.0 && t <= config.limits.speed_max)) {
-      throw InputError("design: target " + std::to_string(t) + " is outside [0, speed_max = " +
-                       std::to_string(config.limits.speed_max) + "]");
-    }
+  const std::vector<double> targets = checked_targets(config, targets_in, "design");
+  if (options.max_steps && *options.max_steps < 1) {
+    throw InputError("design: --max-steps must be at least 1 (or 'none'), got " + std::to_string(*options.max_steps));
   }
-  const int points = options.points.value_or(config.table_points);
-  if (points < 2) throw InputError("design: --points must be at least 2, got " + std::to_string(points));
+  if (options.max_nodes && *options.max_nodes < 4) {
+    throw InputError("design: --max-nodes must be at least 4, got " + std::to_string(*options.max_nodes));
+  }
   VerifyOptions verify_options = options.verify;
-  verify_options.threads = options.threads;
   if (verify_options.cells <= 0) verify_options.cells = config.verify_cells;
-  // Intermediate rounds only need the proof; the counterexample search runs
-  // once, on the table that leaves design() uncertified, if any.
-  VerifyOptions round_options = verify_options;
-  round_options.search = false;
-
+  const WindowModel model = design_model(config, design_resolution(config));
   DesignReport report;
-  say("engine: transitions for " + std::to_string(config.engine.speed_cells) + " speed cells x " +
-      std::to_string(config.engine.push_off_steps) + " x " + std::to_string(config.engine.step_angle_steps) + " controls");
-  const WalkerModel model(config, config.engine.speed_cells, config.engine.push_off_steps, config.engine.step_angle_steps);
-  const TransitionTable transitions = compute_transitions(model, options.threads);
-  report.transition_seconds = since(start);
-
-  for (double target : targets) {
-    const auto target_start = Clock::now();
-    std::vector<double> nodes = evenly_spaced(config.limits.speed_max, points);
-    std::optional<DesignedController> best;
-    std::string engine_note;
-    int stalled = 0;  // rounds in a row without a better certificate
-    for (int round = 0; round <= options.max_rounds; ++round) {
-      const EngineDesign engine = extract_controller(model, transitions, target, nodes, options.threads);
-      // Where the engine finds no goal set or leaves measured speeds without
-      // a robust control, the table cannot be certified by adding nodes.
-      const bool engine_cannot =
-          !engine.goal || std::any_of(engine.viable.begin(), engine.viable.end(), [](bool v) { return !v; });
-      if (engine_cannot && round == 0) {
-        engine_note = !engine.goal ? "the engine finds no robust invariant goal set around the target"
-                                   : "the engine finds speeds from which no control stays robustly safe";
-      }
-      std::vector<Control<double>> controls = engine.node_controls;
-      // One byte per node, not vector<bool>: the refinement writes its
-      // entries from several threads, and vector<bool> packs them into shared words.
-      std::vector<char> refined(nodes.size(), 0);
-      if (options.refine) {
-        detail::parallel_for(nodes.size(), options.threads, [&](std::size_t k) {
-          const auto& b = engine.node_boxes[k];
-          if (engine.node_steps[k] < 0) return;
-          const Control<double> r = refine_node(config, nodes[k], target, controls[k], {b[0], b[1], b[2], b[3]});
-          refined[k] = r.push_off != controls[k].push_off || r.step_angle != controls[k].step_angle;
-          controls[k] = r;
-        });
-      }
-      ControllerTable table = make_table(nodes, controls);
-      VerifyReport cert = verify(config, table, target, round_options);
-      if (!done(cert) && options.refine) {
-        // Fall back, per node, to the engine's control where trouble lies;
-        // keep whichever table has the better certificate.
-        const auto windows = trouble_windows(cert, config.disturbance.speed);
-        std::vector<Control<double>> fallback = controls;
-        std::vector<char> still_refined = refined;
-        bool changed = false;
-        for (std::size_t k = 0; k < nodes.size(); ++k) {
-          if (refined[k] && node_touches(nodes, k, windows)) {
-            fallback[k] = engine.node_controls[k];
-            still_refined[k] = 0;
-            changed = true;
-          }
-        }
-        if (changed) {
-          ControllerTable other = make_table(nodes, fallback);
-          VerifyReport other_cert = verify(config, other, target, round_options);
-          if (better_certificate(other_cert, cert)) {
-            table = std::move(other);
-            cert = std::move(other_cert);
-            refined = still_refined;
-          }
-        }
-      }
-      DesignedController candidate{controller_name(config, target), target, table, cert, points, 0, 0, "", 0.0};
-      candidate.inserted_points = static_cast<int>(nodes.size()) - points;
-      candidate.refined_nodes = static_cast<int>(std::count(refined.begin(), refined.end(), 1));
-      const bool improved = !best || better_certificate(cert, best->certificate);
-      if (improved) best = candidate;
-      stalled = improved ? 0 : stalled + 1;
-      say(candidate.name + ": round " + std::to_string(round) + ", " + std::to_string(nodes.size()) + " nodes, " +
-          (cert.certified ? std::string(done(cert) ? "certified" : "certified, some speeds not proved to arrive")
-                          : why_not(cert)));
-      // Stop when certified, after two rounds without improvement, where the
-      // engine itself holds nothing (more nodes will not help), or at the
-      // node budget.
-      if (done(cert) || stalled >= 2 || engine_cannot) break;
-      // Add nodes where the controller bends: the midpoint of every segment
-      // that decides a trouble cell.
-      const auto windows = trouble_windows(cert, config.disturbance.speed);
-      std::vector<double> added;
-      const double min_gap = config.limits.speed_max / (8.0 * config.engine.speed_cells);
-      for (std::size_t k = 0; k + 1 < nodes.size(); ++k) {
-        const double a = nodes[k], b = nodes[k + 1];
-        if (b - a < 2 * min_gap) continue;
-        if (std::any_of(windows.begin(), windows.end(), [&](const auto& w) { return w[0] < b && w[1] > a; }))
-          added.push_back(0.5 * (a + b));
-      }
-      if (added.empty() || nodes.size() + added.size() > static_cast<std::size_t>(options.max_points)) break;
-      nodes.insert(nodes.end(), added.begin(), added.end());
-      std::sort(nodes.begin(), nodes.end());
+  report.controllers.resize(targets.size());
+  // One target per thread; each target's verification on one thread, so the
+  // result does not depend on the thread count.
+  verify_options.threads = 1;
+  // Per target two jobs: the design and the proved lower bound.
+  std::vector<std::optional<GoalBound>> bounds(targets.size());
+  const std::size_t jobs = options.bound ? 2 * targets.size() : targets.size();
+  detail::parallel_for(jobs, options.threads, [&](std::size_t job) {
+    const std::size_t k = job % targets.size();
+    if (job < targets.size()) {
+      report.controllers[k] = design_target(config, model, targets[k], options, verify_options);
+    } else {
+      bounds[k] = width_lower_bound(config, targets[k], *options.bound);
     }
-    DesignedController result = *best;
-    if (!result.certificate.certified) {
-      result.certificate = verify(config, result.table, target, verify_options);  // with counterexamples
-      result.note = "not certified: " + why_not(result.certificate) + (engine_note.empty() ? "" : "; " + engine_note);
-    }
-    result.seconds = since(target_start);
-    report.controllers.push_back(std::move(result));
+  });
+  for (std::size_t k = 0; k < targets.size(); ++k) report.controllers[k].width_bound = bounds[k];
+  if (progress) {
+    for (const DesignedController& c : report.controllers) progress(c.name + ": " + (c.note.empty() ? "ok" : c.note));
   }
   report.seconds = since(start);
   return report;
 }
 
+namespace {
+
+nlohmann::json range_json(const std::optional<Range>& r) { return r ? nlohmann::json(*r) : nlohmann::json(); }
+
+nlohmann::json front_json(const DesignedController& c) {
+  nlohmann::json front = nlohmann::json::array();
+  for (const FrontPoint& p : c.front) {
+    front.push_back({{"max_steps", p.max_steps}, {"goal_set", p.goal_set}, {"width", p.width}});
+  }
+  return front;
+}
+
+}  // namespace
+
 nlohmann::json summary_json(const DesignedController& c) {
-  const auto range = [](const std::optional<Range>& r) { return r ? nlohmann::json(*r) : nlohmann::json(); };
+  const VerifyReport& r = c.certificate;
   nlohmann::json j = {{"name", c.name},
                       {"target", c.target},
-                      {"certified", c.certificate.certified},
-                      {"goal_set", range(c.certificate.goal_set)},
-                      {"max_steps_to_goal",
-                       c.certificate.max_steps_to_goal ? nlohmann::json(*c.certificate.max_steps_to_goal) : nlohmann::json()},
-                      {"table", table_to_json(c.table)},
-                      {"nodes", c.table.size()},
-                      {"inserted_nodes", c.inserted_points},
-                      {"refined_nodes", c.refined_nodes},
+                      {"max_steps_asked", c.max_steps ? nlohmann::json(*c.max_steps) : nlohmann::json()},
+                      {"certified", c.certified()},
+                      {"goal_set", range_json(c.table ? r.goal_set : std::nullopt)},
+                      {"width", c.table && r.goal_set ? nlohmann::json(width_of(*r.goal_set)) : nlohmann::json()},
+                      {"max_steps_to_goal", c.table && r.max_steps_to_goal ? nlohmann::json(*r.max_steps_to_goal)
+                                                                           : nlohmann::json()},
+                      {"width_lower_bound", c.width_bound ? nlohmann::json(c.width_bound->bound) : nlohmann::json()},
+                      {"width_ratio", c.table && r.goal_set && c.width_bound && c.width_bound->bound > 0.0
+                                          ? nlohmann::json(width_of(*r.goal_set) / c.width_bound->bound)
+                                          : nlohmann::json()},
+                      {"designed_goal", c.table ? nlohmann::json(c.designed_goal) : nlohmann::json()},
+                      {"front", front_json(c)},
+                      {"nodes", c.table ? nlohmann::json(c.table->size()) : nlohmann::json()},
+                      {"table", c.table ? table_to_json(*c.table) : nlohmann::json()},
                       {"seconds", c.seconds}};
   if (!c.note.empty()) j["note"] = c.note;
   return j;
@@ -243,7 +316,7 @@ nlohmann::json summary_json(const DesignedController& c) {
 nlohmann::json to_json(const DesignedController& c, const Config& config) {
   const VerifyReport& r = c.certificate;
   nlohmann::json steps = nlohmann::json::array();
-  for (double node : c.table.speeds()) {
+  for (double node : c.table->speeds()) {
     // The worst case over the true-speed cells at the node's speed.
     std::optional<int> worst;
     bool none = false;
@@ -254,7 +327,7 @@ nlohmann::json to_json(const DesignedController& c, const Config& config) {
     }
     steps.push_back(none || !worst ? nlohmann::json() : nlohmann::json(*worst));
   }
-  nlohmann::json j = table_to_json(c.table);
+  nlohmann::json j = table_to_json(*c.table);
   j["name"] = c.name;
   j["target"] = c.target;
   j["config"] = to_json(config);
@@ -263,13 +336,17 @@ nlohmann::json to_json(const DesignedController& c, const Config& config) {
                                  "every disturbance of the closed box D, including interpolation and clamping"},
                       {"cells", r.cells.size()},
                       {"disturbance", to_json(r.disturbance)},
-                      {"goal_set", r.goal_set ? nlohmann::json(*r.goal_set) : nlohmann::json()},
+                      {"goal_set", range_json(r.goal_set)},
                       {"viable_set", r.viable_set},
                       {"max_steps_to_goal", r.max_steps_to_goal ? nlohmann::json(*r.max_steps_to_goal) : nlohmann::json()},
                       {"steps_to_goal_per_node", steps},
                       {"safe_fraction", r.safe_fraction},
                       {"fails_fraction", r.fails_fraction},
                       {"unknown_fraction", r.unknown_fraction}};
+  j["design"] = {{"max_steps_asked", c.max_steps ? nlohmann::json(*c.max_steps) : nlohmann::json()},
+                 {"designed_goal", c.designed_goal},
+                 {"designed_steps", c.designed_steps},
+                 {"front", front_json(c)}};
   if (!c.note.empty()) j["note"] = c.note;
   return j;
 }

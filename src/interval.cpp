@@ -1,18 +1,36 @@
 #include "ipwalk/interval.hpp"
 
 #include <algorithm>
+#include <tuple>
 
 namespace ipwalk {
 namespace {
 
 using boost::numeric::interval_lib::pi_half;
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 Interval point(double x) { return Interval(x, x); }
+double mid(const Interval& x) { return boost::numeric::median(x); }
+
+/// Low end, centre or high end of an interval (0, 1, 2), as a thin interval.
+Interval at3(const Interval& x, int which) { return point(which == 0 ? x.lower() : which == 2 ? x.upper() : mid(x)); }
+
+/// The quantities an enclosure bounds: the squared next speed (eq. 3 before
+/// its root) and the four margins, in FailureMode order after it.
+constexpr int kSquaredNext = 0, kQuantities = 5;
+constexpr int quantity_of(FailureMode mode) { return 1 + static_cast<int>(mode); }
+
+template <typename T, typename P>
+std::array<T, kQuantities> quantities(const T& speed, const P& push_off, const StepGeometry<T>& g) {
+  const Swing<T> swing = swing_down(speed, g);
+  const T plus = speed_after_strike(swing, push_off, g);            // eq. 2
+  const auto m = failure_margins(swing, plus, push_off, g);         // eqs. 4-6
+  return {squared_speed_next(plus, g), m[0], m[1], m[2], m[3]};     // eq. 3
+}
 
 /// The whole-box natural interval extension: always sound, loose where the
 /// box is wide, used where monotonicity in speed and push-off does not hold.
-StepEnclosure enclose_natural(const Interval& speed, const Interval& push_off,
-                              const StepGeometry<Interval>& geometry) {
+StepEnclosure enclose_natural(const Interval& speed, const Interval& push_off, const StepGeometry<Interval>& geometry) {
   const Step<Interval> s = step(speed, push_off, geometry);
   StepEnclosure e;
   for (std::size_t m = 0; m < kFailureModeCount; ++m) {
@@ -21,13 +39,18 @@ StepEnclosure enclose_natural(const Interval& speed, const Interval& push_off,
   }
   // Where the step is fall-free, speed_plus > sqrt(drop) >= 0 and the radicand
   // of eq. 3 is positive; boost's sqrt clips a partly negative radicand at 0.
-  if (e.margin_hi[static_cast<int>(FailureMode::fall_back)] > 0.0 &&
-      !boost::numeric::empty(s.speed_next)) {
+  if (e.margin_hi[static_cast<int>(FailureMode::fall_back)] > 0.0 && !boost::numeric::empty(s.speed_next)) {
     e.next_lo = s.speed_next.lower();
     e.next_hi = s.speed_next.upper();
   }
   return e;
 }
+
+bool finite(const Interval& x) { return std::isfinite(x.lower()) && std::isfinite(x.upper()); }
+
+/// NaN-aware extremes: a NaN bound is unknown, so it widens.
+double lower_of(double a, double b) { return std::isnan(a) || std::isnan(b) ? -kInf : std::min(a, b); }
+double upper_of(double a, double b) { return std::isnan(a) || std::isnan(b) ? kInf : std::max(a, b); }
 
 }  // namespace
 
@@ -35,7 +58,7 @@ ModeStatus StepEnclosure::status(FailureMode mode) const {
   const auto m = static_cast<std::size_t>(mode);
   if (margin_lo[m] > 0.0) return ModeStatus::excluded;
   if (margin_hi[m] <= 0.0) return ModeStatus::certain;
-  return ModeStatus::undecided;
+  return ModeStatus::undecided;  // also for NaN
 }
 
 bool StepEnclosure::fall_free() const {
@@ -47,173 +70,218 @@ bool StepEnclosure::falls() const {
 }
 
 void StepEnclosure::merge(const StepEnclosure& other) {
-  next_lo = std::min(next_lo, other.next_lo);
-  next_hi = std::max(next_hi, other.next_hi);
+  // A NaN next-speed bound of either side: every speed >= 0 is possible.
+  const bool unknown_next = std::isnan(next_lo) || std::isnan(next_hi) || std::isnan(other.next_lo) ||
+                            std::isnan(other.next_hi);
+  next_lo = unknown_next ? 0.0 : std::min(next_lo, other.next_lo);
+  next_hi = unknown_next ? kInf : std::max(next_hi, other.next_hi);
   for (std::size_t m = 0; m < kFailureModeCount; ++m) {
-    margin_lo[m] = std::min(margin_lo[m], other.margin_lo[m]);
-    margin_hi[m] = std::max(margin_hi[m], other.margin_hi[m]);
+    margin_lo[m] = lower_of(margin_lo[m], other.margin_lo[m]);
+    margin_hi[m] = upper_of(margin_hi[m], other.margin_hi[m]);
   }
 }
 
 bool monotone_angle(const Interval& step_angle) {
-  // pi/4 from below: cos(2 phi) > 0 and sin(2 phi) > 0 on the whole piece.
+  // pi/4 from below: cos(2 phi) > 0 and sin(2 phi) > 0 on the whole interval.
   const double quarter_pi_lower = pi_half<Interval>().lower() * 0.5;
   return step_angle.lower() > 0.0 && step_angle.upper() < quarter_pi_lower;
 }
 
-AnglePiece prepare_piece(const Interval& step_angle, const Interval& leg_length, const Walker& walker) {
-  const double angle_mid = boost::numeric::median(step_angle), leg_mid = boost::numeric::median(leg_length);
-  AnglePiece piece;
-  piece.over = step_geometry(DualInterval(step_angle, 0), DualInterval(leg_length, 1), walker);
-  piece.center = step_geometry(point(angle_mid), point(leg_mid), walker);
-  piece.angle_offset = step_angle - point(angle_mid);
-  piece.leg_offset = leg_length - point(leg_mid);
-  piece.step_angle = step_angle;
-  piece.leg_length = leg_length;
-  piece.monotone = monotone_angle(step_angle);
-  return piece;
-}
+// ------------------------------------------------------- SegmentEnclosure
 
 namespace {
 
-bool finite(const Interval& x) { return std::isfinite(x.lower()) && std::isfinite(x.upper()); }
+/// The six bounds an enclosure needs: the squared next speed's bottom and
+/// top, each margin's bottom. With the face each is attained on: the true
+/// speed's end and the push-off error's end (-1 low, +1 high, 0 for eq. 4,
+/// which ignores it).
+struct BoundSpec {
+  int quantity;
+  bool minimise;
+  bool fast;       ///< at the high end of the true speeds
+  int push_error;  ///< -1, 0, +1
+};
+constexpr int kNextBottom = 0, kNextTop = 1;
+constexpr std::array<BoundSpec, 6> kBounds = {{
+    {kSquaredNext, true, false, -1},                                 // rises with speed and push-off
+    {kSquaredNext, false, true, +1},                                 // (at fall-free points, w+ > 0)
+    {quantity_of(FailureMode::flight_early), true, true, 0},         // eq. 4 falls with speed
+    {quantity_of(FailureMode::heel_strike), true, false, +1},        // eq. 5 rises with speed, falls with push-off
+    {quantity_of(FailureMode::flight_late), true, true, +1},         // eq. 6 upper falls with both
+    {quantity_of(FailureMode::fall_back), true, false, -1},          // eq. 6 lower rises with both
+}};
+constexpr int bound_of(FailureMode mode) { return 2 + static_cast<int>(mode); }
 
-/// Mean-value form over the piece, intersected with the natural extension:
-/// q(box) lies in q(centre) + q'(box) (box - centre), and in q over the box.
-Interval tight(const Interval& at_center, const DualInterval& over, const AnglePiece& piece) {
-  const Interval& natural = over.a;
-  if (!finite(at_center) || !finite(over.v[0]) || !finite(over.v[1]) || boost::numeric::empty(at_center)) return natural;
-  const Interval mean_value = at_center + over.v[0] * piece.angle_offset + over.v[1] * piece.leg_offset;
-  if (boost::numeric::empty(natural)) return mean_value;
-  if (!boost::numeric::overlap(natural, mean_value)) return natural;  // cannot happen for sound bounds
-  return boost::numeric::intersect(natural, mean_value);
+Interval push_face(const Interval& error, int end) {
+  return end < 0 ? point(error.lower()) : end > 0 ? point(error.upper()) : error;
 }
 
 }  // namespace
 
-PieceSwing swing_down(double speed, const AnglePiece& piece) {
-  PieceSwing s{swing_down(DualInterval(point(speed)), piece.over), swing_down(point(speed), piece.center), {}};
-  s.flight_early = tight(flight_early_margin(s.center, piece.center), flight_early_margin(s.over, piece.over), piece);
-  return s;
+SegmentEnclosure::SegmentEnclosure(const CommandSegment& segment, const Walker& walker, const Interval& speeds,
+                                   int depth)
+    : segment_(segment), walker_(walker), speeds_(speeds) {
+  using boost::numeric::hull;
+  const CommandSegment& s = segment_;
+  delta_push_ = s.end.push_off - s.start.push_off;
+  delta_angle_ = s.end.step_angle - s.start.step_angle;
+  push_box_ = hull(s.start.push_off, s.end.push_off) + s.push_error;
+  angle_box_ = hull(s.start.step_angle, s.end.step_angle) + s.angle_error;
+  natural_ = step_geometry(angle_box_, s.leg_length, walker_);
+  monotone_ = monotone_angle(angle_box_) && finite(push_box_) && finite(s.leg_length) && s.leg_length.lower() > 0.0 &&
+              finite(speeds_);
+  if (!monotone_) return;
+  for (int b = 0; b < 6; ++b) {
+    Leaf whole;
+    whole.angle_error = s.angle_error;
+    whole.leg_length = s.leg_length;
+    split(b, whole, depth);
+  }
 }
 
-// Hot loop of the engine and the verifier: inline the interval and Jet
-// arithmetic into it (GCC's flatten), which roughly halves its cost.
-[[gnu::flatten]] StepEnclosure enclose_step_corners(const PieceSwing& slow, const PieceSwing& fast,
-                                                    const Interval& push_off, const AnglePiece& piece,
-                                                    bool next_if_fall_free_only) {
-  // For fixed (phi, l) with phi in (0, 45 deg) and speed >= 0: speed_minus
-  // rises with speed; speed_plus, speed_next and the fall_back margin rise with
-  // speed and push-off; flight_early falls with speed; flight_late falls with
-  // both; heel_strike rises with speed and falls with push-off. So each bound
-  // is attained at one of the four (speed, push-off) corners, and enclosing
-  // each quantity over (phi, l) there encloses it over the box.
-  // Only what each corner bounds is evaluated: eq. 2 at both, eq. 3 and the
-  // eq. 6 margins at both, eq. 5 at the two mixed corners; eq. 4 does not
-  // depend on push-off and comes with the swings.
-  const Interval p_lo = point(push_off.lower()), p_hi = point(push_off.upper());
-  const DualInterval plus_low_over = speed_after_strike(slow.over, p_lo, piece.over);
-  const Interval plus_low_center = speed_after_strike(slow.center, p_lo, piece.center);
-  const DualInterval plus_high_over = speed_after_strike(fast.over, p_hi, piece.over);
-  const Interval plus_high_center = speed_after_strike(fast.center, p_hi, piece.center);
+Control<Interval> SegmentEnclosure::command_at(const Interval& position) const {
+  return {segment_.start.push_off + position * delta_push_, segment_.start.step_angle + position * delta_angle_};
+}
 
-  constexpr auto fe = static_cast<std::size_t>(FailureMode::flight_early);
-  constexpr auto hs = static_cast<std::size_t>(FailureMode::heel_strike);
-  constexpr auto fl = static_cast<std::size_t>(FailureMode::flight_late);
-  constexpr auto fb = static_cast<std::size_t>(FailureMode::fall_back);
-  StepEnclosure e;
-  e.margin_lo[fe] = fast.flight_early.lower();
-  e.margin_hi[fe] = slow.flight_early.upper();
-  e.margin_lo[hs] = tight(heel_strike_margin(slow.center, p_hi, piece.center),
-                          heel_strike_margin(slow.over, p_hi, piece.over), piece).lower();
-  e.margin_hi[hs] = tight(heel_strike_margin(fast.center, p_lo, piece.center),
-                          heel_strike_margin(fast.over, p_lo, piece.over), piece).upper();
-  e.margin_lo[fl] = tight(flight_late_margin(plus_high_center, piece.center), flight_late_margin(plus_high_over, piece.over),
-                          piece).lower();
-  e.margin_hi[fl] = tight(flight_late_margin(plus_low_center, piece.center), flight_late_margin(plus_low_over, piece.over),
-                          piece).upper();
-  e.margin_lo[fb] = tight(fall_back_margin(plus_low_center, piece.center), fall_back_margin(plus_low_over, piece.over),
-                          piece).lower();
-  e.margin_hi[fb] = tight(fall_back_margin(plus_high_center, piece.center), fall_back_margin(plus_high_over, piece.over),
-                          piece).upper();
-  if (next_if_fall_free_only && !e.fall_free()) return e;
-  if (e.margin_hi[fb] > 0.0) {
-    // Every fall-free point has w_plus above the fall-back limit, where eq. 3
-    // rises with w_plus, so the fast, strong corner bounds it from above...
-    const Interval next_high = tight(swing_up(plus_high_center, piece.center), swing_up(plus_high_over, piece.over), piece);
-    if (!boost::numeric::empty(next_high)) {
-      e.next_hi = next_high.upper();
-      // ... and the slow, weak corner from below only where that corner is
-      // itself above the fall-back limit: below it, w_plus may even be
-      // negative and its square large, and fall-free points come as close
-      // to w_next = 0 as they like.
-      e.next_lo = 0.0;
-      if (e.margin_lo[fb] > 0.0) {
-        const Interval next_low = tight(swing_up(plus_low_center, piece.center), swing_up(plus_low_over, piece.over), piece);
-        if (!boost::numeric::empty(next_low)) e.next_lo = next_low.lower();
-      }
+void SegmentEnclosure::decide(int bound, Leaf& leaf) const {
+  const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
+  const Interval error = push_face(segment_.push_error, spec.push_error);
+  const Control<Interval> along = command_at(leaf.position);
+  leaf.decided = {false, false, false};
+  leaf.end = {0, 0, 0};
+  for (int round = 0; round < 3; ++round) {
+    // The box with every decided coordinate at its corner.
+    const Control<Interval> at_s =
+        leaf.decided[0] ? command_at(point(leaf.end[0] ? leaf.position.upper() : leaf.position.lower())) : along;
+    const Interval angle = at_s.step_angle + (leaf.decided[1] ? at3(leaf.angle_error, 2 * leaf.end[1]) : leaf.angle_error);
+    const Interval leg = leaf.decided[2] ? at3(leaf.leg_length, 2 * leaf.end[2]) : leaf.leg_length;
+    const StepGeometry<SlopeInterval> g = step_geometry(SlopeInterval(angle, 0), SlopeInterval(leg, 1), walker_);
+    const SlopeInterval j = quantities(SlopeInterval(speeds_), SlopeInterval(at_s.push_off + error, 2), g)
+        [static_cast<std::size_t>(spec.quantity)];
+    leaf.slope = {j.v[0] * delta_angle_ + j.v[2] * delta_push_, j.v[0], j.v[1]};
+    bool progress = false;
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (leaf.decided[i]) continue;
+      const bool rises = leaf.slope[i].lower() > 0.0, falls = leaf.slope[i].upper() < 0.0;
+      if (!(rises || falls)) continue;
+      leaf.decided[i] = true;
+      leaf.end[i] = (rises == spec.minimise) ? 0 : 1;
+      progress = true;
+    }
+    if (!progress || (leaf.decided[0] && leaf.decided[1] && leaf.decided[2])) break;
+  }
+  const Interval s = point(leaf.end[0] ? leaf.position.upper() : leaf.position.lower());
+  leaf.geometry = step_geometry(command_at(s).step_angle + at3(leaf.angle_error, 2 * leaf.end[1]),
+                                at3(leaf.leg_length, 2 * leaf.end[2]), walker_);
+}
+
+void SegmentEnclosure::split(int bound, Leaf leaf, int depth) {
+  decide(bound, leaf);
+  // The undecided coordinate whose remainder is largest.
+  const std::array<double, 3> width = {boost::numeric::width(leaf.position), boost::numeric::width(leaf.angle_error),
+                                       boost::numeric::width(leaf.leg_length)};
+  int worst = -1;
+  double largest = 0.0, total = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    if (leaf.decided[static_cast<std::size_t>(i)]) continue;
+    const double r = boost::numeric::norm(leaf.slope[static_cast<std::size_t>(i)]) * width[static_cast<std::size_t>(i)];
+    total += r;
+    if (!(r <= largest)) {  // also takes a NaN or infinite remainder
+      largest = r;
+      worst = i;
     }
   }
-  return e;
+  // Worth halving for: the squared next speed to 1e-4 (rad/s)^2; a margin
+  // that the remainder leaves unproved at the worst speed of the range.
+  const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
+  bool tight = !(worst >= 0);
+  if (!tight && spec.quantity == kSquaredNext) tight = total <= 1e-4;
+  if (!tight && spec.quantity != kSquaredNext) {
+    tight = value(bound, spec.fast ? speeds_.upper() : speeds_.lower(), leaf, leaf.position).lower() > 0.0;
+  }
+  if (tight || depth <= 0) {
+    leaves_[static_cast<std::size_t>(bound)].push_back(leaf);
+    return;
+  }
+  Leaf a = leaf, b = leaf;
+  switch (worst) {
+    case 0: std::tie(a.position, b.position) = boost::numeric::bisect(leaf.position); break;
+    case 1: std::tie(a.angle_error, b.angle_error) = boost::numeric::bisect(leaf.angle_error); break;
+    default: std::tie(a.leg_length, b.leg_length) = boost::numeric::bisect(leaf.leg_length); break;
+  }
+  split(bound, a, depth - 1);
+  split(bound, b, depth - 1);
 }
 
-namespace {
-
-StepEnclosure enclose_piece(const Interval& speed, const Interval& push_off, const AnglePiece& piece,
-                            const Walker& walker, int depth_left) {
-  const StepEnclosure e =
-      piece.monotone
-          ? enclose_step_corners(swing_down(speed.lower(), piece), swing_down(speed.upper(), piece), push_off, piece)
-          : enclose_natural(speed, push_off, step_geometry(piece.step_angle, piece.leg_length, walker));
-  bool undecided = false;
-  for (FailureMode mode : kFailureModes) undecided |= e.status(mode) == ModeStatus::undecided;
-  if (!undecided || e.falls() || depth_left <= 0) return e;
-
-  // Bisect the relatively wider of step angle and leg length.
-  const Interval& angle = piece.step_angle;
-  const Interval& leg = piece.leg_length;
-  const double angle_rel = boost::numeric::width(angle) / std::max(1e-12, std::abs(boost::numeric::median(angle)));
-  const double leg_rel = boost::numeric::width(leg) / std::max(1e-12, std::abs(boost::numeric::median(leg)));
-  const bool split_angle = angle_rel >= leg_rel;
-  const auto [a, b] = boost::numeric::bisect(split_angle ? angle : leg);
-  StepEnclosure out = enclose_piece(speed, push_off, prepare_piece(split_angle ? a : angle, split_angle ? leg : a, walker),
-                                    walker, depth_left - 1);
-  out.merge(enclose_piece(speed, push_off, prepare_piece(split_angle ? b : angle, split_angle ? leg : b, walker), walker,
-                          depth_left - 1));
-  return out;
+Interval SegmentEnclosure::value(int bound, double speed, const Leaf& leaf, const Interval& position) const {
+  const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
+  // The part of the leaf's positions that is asked about.
+  const Interval part(std::max(position.lower(), leaf.position.lower()), std::min(position.upper(), leaf.position.upper()));
+  // A constant command's corner geometry does not depend on the position.
+  const bool constant = delta_angle_.lower() == 0.0 && delta_angle_.upper() == 0.0;
+  const bool whole = constant || (part.lower() == leaf.position.lower() && part.upper() == leaf.position.upper());
+  const Interval s = point(leaf.end[0] ? part.upper() : part.lower());
+  const Control<Interval> at_s = command_at(s);
+  const StepGeometry<Interval> g = whole ? leaf.geometry
+                                         : step_geometry(at_s.step_angle + at3(leaf.angle_error, 2 * leaf.end[1]),
+                                                         at3(leaf.leg_length, 2 * leaf.end[2]), walker_);
+  Interval v = quantities(point(speed), at_s.push_off + push_face(segment_.push_error, spec.push_error), g)
+      [static_cast<std::size_t>(spec.quantity)];
+  // Mean-value remainder, from the corner, in the undecided coordinates.
+  const std::array<Interval, 3> offset = {part - s, leaf.angle_error - at3(leaf.angle_error, 2 * leaf.end[1]),
+                                          leaf.leg_length - at3(leaf.leg_length, 2 * leaf.end[2])};
+  for (std::size_t i = 0; i < 3; ++i) {
+    if (!leaf.decided[i]) v += leaf.slope[i] * offset[i];
+  }
+  return v;
 }
 
-/// Piece k of n of an interval, with shared end points so the pieces cover it.
-Interval piece(const Interval& x, int k, int n) {
-  const double lo = x.lower(), hi = x.upper(), w = hi - lo;
-  const double a = (k == 0) ? lo : lo + w * k / n;
-  const double b = (k == n - 1) ? hi : lo + w * (k + 1) / n;
-  return Interval(a, b);
-}
-
-}  // namespace
-
-PreparedControls prepare_controls(const Interval& push_off, const Interval& step_angle, const Interval& leg_length,
-                                  const Walker& walker, const EnclosureOptions& options) {
-  const int angle_pieces = std::max(1, options.angle_pieces);
-  const int leg_pieces = std::max(1, options.leg_pieces);
-  PreparedControls out{push_off, {}};
-  for (int a = 0; a < angle_pieces; ++a)
-    for (int b = 0; b < leg_pieces; ++b)
-      out.pieces.push_back(prepare_piece(piece(step_angle, a, angle_pieces), piece(leg_length, b, leg_pieces), walker));
-  return out;
-}
-
-StepEnclosure enclose_step(const Interval& speed, const PreparedControls& controls, const Walker& walker,
-                           const EnclosureOptions& options) {
+StepEnclosure SegmentEnclosure::enclose_monotone(const Interval& speed, const Interval& position) const {
+  const auto bounded = [&](int bound) {
+    const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
+    const double w = spec.fast ? speed.upper() : speed.lower();
+    double lo = kInf, hi = -kInf;
+    for (const Leaf& leaf : leaves_[static_cast<std::size_t>(bound)]) {
+      if (leaf.position.upper() < position.lower() || leaf.position.lower() > position.upper()) continue;
+      const Interval v = value(bound, w, leaf, position);
+      lo = lower_of(lo, v.lower());
+      hi = upper_of(hi, v.upper());
+    }
+    return Interval(lo, hi);
+  };
   StepEnclosure out;
-  for (const AnglePiece& p : controls.pieces) out.merge(enclose_piece(speed, controls.push_off, p, walker, options.max_depth));
+  for (FailureMode mode : kFailureModes) out.margin_lo[static_cast<std::size_t>(mode)] = bounded(bound_of(mode)).lower();
+  // Upper bounds only serve to recognise boxes that surely fall: the
+  // natural extension suffices.
+  const Step<Interval> natural = step(speed, push_box_, natural_);
+  for (std::size_t m = 0; m < kFailureModeCount; ++m) out.margin_hi[m] = natural.margins[m].upper();
+  constexpr auto fb = static_cast<std::size_t>(FailureMode::fall_back);
+  if (out.margin_hi[fb] > 0.0) {
+    // The squared next speed: its top bounds every fall-free point's (w+ > 0
+    // there, where it rises with speed and push-off); its bottom only where
+    // every point reaches mid-stance: below that, fall-free points come as
+    // close to w_next = 0 as they like.
+    out.next_hi = OutwardRounding::up(std::sqrt(std::max(0.0, bounded(kNextTop).upper())));
+    out.next_lo = 0.0;
+    if (out.margin_lo[fb] > 0.0) {
+      out.next_lo = std::max(0.0, OutwardRounding::down(std::sqrt(std::max(0.0, bounded(kNextBottom).lower()))));
+    }
+  }
   return out;
 }
 
-StepEnclosure enclose_step(const StepBox& box, const Walker& walker, const EnclosureOptions& options) {
-  return enclose_step(box.speed, prepare_controls(box.push_off, box.step_angle, box.leg_length, walker, options), walker,
-                      options);
+StepEnclosure SegmentEnclosure::enclose(const Interval& speed, const Interval& position) const {
+  const bool inside = speed.lower() >= speeds_.lower() && speed.upper() <= speeds_.upper();
+  if (!monotone_ || !finite(speed) || speed.lower() < 0.0 || !inside) return enclose_natural(speed, push_box_, natural_);
+  return enclose_monotone(speed, position);
+}
+
+StepEnclosure enclose_step(const StepBox& box, const Walker& walker) {
+  CommandSegment s;
+  s.push_error = box.push_off;
+  s.angle_error = box.step_angle;
+  s.leg_length = box.leg_length;
+  return SegmentEnclosure(s, walker, box.speed).enclose(box.speed);
 }
 
 }  // namespace ipwalk

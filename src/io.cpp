@@ -143,10 +143,11 @@ void validate(const Config& c, const std::string& source) {
   }
   require(c.table_points >= 2, source, "table_points", c.table_points, "must be at least 2");
   require(c.verify_cells >= 1, source, "verify.cells", c.verify_cells, "must be at least 1");
-  require(c.engine.speed_cells >= 8, source, "engine.speed_cells", c.engine.speed_cells, "must be at least 8");
-  require(c.engine.push_off_steps >= 2, source, "engine.push_off_steps", c.engine.push_off_steps, "must be at least 2");
-  require(c.engine.step_angle_steps >= 2, source, "engine.step_angle_steps", c.engine.step_angle_steps,
-          "must be at least 2");
+  require(c.engine.step_angle_steps >= 8 && c.engine.step_angle_steps <= 4096, source, "engine.step_angle_steps",
+          c.engine.step_angle_steps, "must lie in [8, 4096]");
+  require(c.engine.measured_pieces >= 1 && c.engine.measured_pieces <= 256, source, "engine.measured_pieces",
+          c.engine.measured_pieces, "must lie in [1, 256]");
+  require(c.engine.max_nodes >= 4, source, "engine.max_nodes", c.engine.max_nodes, "must be at least 4");
 }
 
 Config parse_config(const std::string& yaml_text, const std::string& source) {
@@ -192,9 +193,9 @@ Config parse_config(const std::string& yaml_text, const std::string& source) {
   }
   if (top.has("engine")) {
     YamlSection engine = top.section("engine");
-    c.engine.speed_cells = engine.integer_or("speed_cells", c.engine.speed_cells);
-    c.engine.push_off_steps = engine.integer_or("push_off_steps", c.engine.push_off_steps);
     c.engine.step_angle_steps = engine.integer_or("step_angle_steps", c.engine.step_angle_steps);
+    c.engine.measured_pieces = engine.integer_or("measured_pieces", c.engine.measured_pieces);
+    c.engine.max_nodes = engine.integer_or("max_nodes", c.engine.max_nodes);
     engine.reject_unknown();
   }
   top.reject_unknown();
@@ -461,7 +462,12 @@ nlohmann::json to_json(const Config& c) {
             {"speed_max", c.limits.speed_max}}},
           {"disturbance", to_json(c.disturbance)},
           {"targets", c.targets},
-          {"table_points", c.table_points}};
+          {"table_points", c.table_points},
+          {"verify", {{"cells", c.verify_cells}}},
+          {"engine",
+           {{"step_angle_steps", c.engine.step_angle_steps},
+            {"measured_pieces", c.engine.measured_pieces},
+            {"max_nodes", c.engine.max_nodes}}}};
 }
 
 }  // namespace ipwalk

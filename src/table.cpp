@@ -52,6 +52,14 @@ ControllerTable::ControllerTable(std::vector<double> speeds, std::vector<double>
       fail(source, row_value("omega", k, speeds_[k]) +
                        " is not greater than the previous speed (speeds must strictly increase)");
     }
+    if (k > 0) {
+      for (const auto& [name, column] : {std::pair<const char*, const std::vector<double>*>{"omega", &speeds_},
+                                         {"p", &push_off_}, {"phi", &step_angle_}}) {
+        if (!std::isfinite((*column)[k] - (*column)[k - 1])) {
+          fail(source, row_value(name, k, (*column)[k]) + ": its difference from the previous row overflows");
+        }
+      }
+    }
   }
   uniform_ = is_evenly_spaced(speeds_);
   inverse_spacing_ = static_cast<double>(speeds_.size() - 1) / (speeds_.back() - speeds_.front());

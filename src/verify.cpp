@@ -8,6 +8,7 @@
 
 #include "ipwalk/detail/parallel.hpp"
 #include "ipwalk/detail/search.hpp"
+#include "ipwalk/closed_loop.hpp"
 #include "ipwalk/engine.hpp"
 #include "ipwalk/io.hpp"
 #include "ipwalk/simulate.hpp"
@@ -24,101 +25,6 @@ std::string_view to_string(CellStatus status) {
 }
 
 namespace {
-
-using R = OutwardRounding;
-
-/// Measured-speed pieces of [lo, hi]: split at every table node inside, then
-/// each segment into pieces no wider than `width` and narrow enough that the
-/// controls change by at most a quarter of the actuation errors across a
-/// piece (the hull of a piece is a box, and a box is loose where push-off and
-/// step angle change together). At most `max_pieces` per segment.
-std::vector<std::array<double, 2>> measured_pieces(const ControllerTable& table, const Disturbance& d, double lo,
-                                                   double hi, double width, int max_pieces) {
-  std::vector<double> cuts = {lo};
-  for (double node : table.speeds())
-    if (node > lo && node < hi) cuts.push_back(node);
-  cuts.push_back(hi);
-  std::vector<std::array<double, 2>> pieces;
-  for (std::size_t s = 0; s + 1 < cuts.size(); ++s) {
-    const double a = cuts[s], b = cuts[s + 1];
-    const ControlHull h = table.hull(a, b);
-    double n_real = (b - a) / width;
-    if (d.push_off > 0.0) n_real = std::max(n_real, boost::numeric::width(h.push_off) / (0.25 * d.push_off));
-    if (d.step_angle > 0.0) n_real = std::max(n_real, boost::numeric::width(h.step_angle) / (0.25 * d.step_angle));
-    const int n = std::clamp(static_cast<int>(std::ceil(n_real)), 1, max_pieces);
-    for (int k = 0; k < n; ++k) {
-      pieces.push_back({k == 0 ? a : a + (b - a) * k / n, k == n - 1 ? b : a + (b - a) * (k + 1) / n});
-    }
-  }
-  return pieces;
-}
-
-/// A measured-speed piece with its controls prepared for enclosures.
-struct MeasuredPiece {
-  double lo, hi;
-  PreparedControls controls;
-};
-
-/// The measured-speed pieces covering [lo, hi], each with the hull of the
-/// interpolated controls plus the actuation box, and the leg-length box.
-std::vector<MeasuredPiece> prepare_measured(const Config& config, const ControllerTable& table, double lo, double hi,
-                                            const VerifyOptions& options) {
-  const Disturbance& d = config.disturbance;
-  const double width = options.measured_piece > 0.0 ? options.measured_piece
-                       : d.speed > 0.0              ? d.speed / 4.0
-                                                    : std::numeric_limits<double>::infinity();
-  const Interval leg = Interval(config.walker.leg_length) + Interval(-d.leg_length, d.leg_length);
-  std::vector<MeasuredPiece> out;
-  for (const auto& [y0, y1] : measured_pieces(table, d, lo, hi, width, options.max_pieces)) {
-    const ControlHull u = table.hull(y0, y1);
-    out.push_back({y0, y1,
-                   prepare_controls(u.push_off + Interval(-d.push_off, d.push_off),
-                                    u.step_angle + Interval(-d.step_angle, d.step_angle), leg, config.walker,
-                                    options.enclosure)});
-  }
-  return out;
-}
-
-/// One true-speed cell [lo, hi] from pieces that cover its measured window.
-/// Pieces inside the window are used as prepared; the (at most two) that
-/// stick out of it are clipped to it, so no control is considered that a
-/// measurement of this cell cannot produce.
-CellEnclosure enclose_cell_once(const Config& config, const ControllerTable& table,
-                                const std::vector<MeasuredPiece>& pieces, double lo, double hi,
-                                const VerifyOptions& options) {
-  const double dw = config.disturbance.speed;
-  const double window_lo = R::down(lo - dw), window_hi = R::up(hi + dw);
-  // The first piece that reaches into the window.
-  auto it = std::lower_bound(pieces.begin(), pieces.end(), window_lo,
-                             [](const MeasuredPiece& p, double y) { return p.hi < y; });
-  StepEnclosure all;
-  for (; it != pieces.end() && it->lo <= window_hi; ++it) {
-    const double y0 = std::max(it->lo, window_lo), y1 = std::min(it->hi, window_hi);
-    // True speeds consistent with a measurement in [y0, y1] and the cell.
-    const double w0 = std::max({lo, 0.0, R::down(y0 - dw)});
-    const double w1 = std::min(hi, R::up(y1 + dw));
-    if (w0 > w1) continue;
-    if (y0 == it->lo && y1 == it->hi) {
-      all.merge(enclose_step(Interval(w0, w1), it->controls, config.walker, options.enclosure));
-    } else {
-      for (const MeasuredPiece& clipped : prepare_measured(config, table, y0, y1, options))
-        all.merge(enclose_step(Interval(w0, w1), clipped.controls, config.walker, options.enclosure));
-    }
-  }
-  return {all.fall_free(), all.falls(), all.next_lo, all.next_hi};
-}
-
-CellEnclosure enclose_cell_bisecting(const Config& config, const ControllerTable& table,
-                                     const std::vector<MeasuredPiece>& pieces, double lo, double hi,
-                                     const VerifyOptions& options, int depth_left) {
-  const CellEnclosure e = enclose_cell_once(config, table, pieces, lo, hi, options);
-  if (e.fall_free || e.falls_somewhere || depth_left <= 0) return e;
-  const double mid = 0.5 * (lo + hi);
-  const CellEnclosure a = enclose_cell_bisecting(config, table, pieces, lo, mid, options, depth_left - 1);
-  const CellEnclosure b = enclose_cell_bisecting(config, table, pieces, mid, hi, options, depth_left - 1);
-  return {a.fall_free && b.fall_free, a.falls_somewhere || b.falls_somewhere, std::min(a.next_lo, b.next_lo),
-          std::max(a.next_hi, b.next_hi)};
-}
 
 // ------------------------------------------------ counterexample search
 
@@ -150,9 +56,7 @@ Counterexample make_counterexample(const ControllerTable& table, const Walker& w
 
 CellEnclosure enclose_cell(const Config& config, const ControllerTable& table, double lo, double hi,
                            const VerifyOptions& options) {
-  const double dw = config.disturbance.speed;
-  const auto pieces = prepare_measured(config, table, R::down(lo - dw), R::up(hi + dw), options);
-  return enclose_cell_bisecting(config, table, pieces, lo, hi, options, options.cell_bisections);
+  return ClosedLoop(config, table, options.closed_loop).enclose(lo, hi);
 }
 
 std::optional<Counterexample> find_counterexample(const Config& config, const ControllerTable& table, double lo,
@@ -224,6 +128,55 @@ bool replay_fails(const Config& config, const ControllerTable& table, const Coun
   return inside && !(s.margins[static_cast<std::size_t>(c.mode)] > 0.0);
 }
 
+namespace {
+
+/// The cells of the verifier: a grid of true speeds with each cell's enclosure.
+struct Cells {
+  std::vector<double> bounds;
+  std::vector<CellEnclosure> enclosures;
+
+  TransitionTable loop() const {
+    TransitionTable t(CellGrid(bounds), 1);
+    for (std::size_t i = 0; i < enclosures.size(); ++i) {
+      const CellEnclosure& e = enclosures[i];
+      t.set(static_cast<int>(i), 0, CellTransition{e.fall_free, e.next_lo, e.next_hi});
+    }
+    return t;
+  }
+};
+
+/// Splits into `parts` cells every cell at either edge of the goal span and
+/// every cell of the span whose next speeds reach within `reach` of its
+/// edges, and encloses the new ones: the goal set's edges, which cell
+/// boundaries quantise and each cell's width blurs, come out finer.
+Cells refine_edges(const Cells& cells, CellSpan span, double reach, int parts, const ClosedLoop& loop, int threads) {
+  Cells out;
+  std::vector<std::size_t> fresh;
+  const int n = static_cast<int>(cells.enclosures.size());
+  const double bottom = cells.bounds[static_cast<std::size_t>(span.first)];
+  const double top = cells.bounds[static_cast<std::size_t>(span.second) + 1];
+  out.bounds.push_back(cells.bounds.front());
+  for (int c = 0; c < n; ++c) {
+    const CellEnclosure& e = cells.enclosures[static_cast<std::size_t>(c)];
+    const bool edge = std::abs(c - span.first) <= 1 || std::abs(c - span.second) <= 1;
+    const bool defines = c >= span.first && c <= span.second && (e.next_lo < bottom + reach || e.next_hi > top - reach);
+    const double lo = cells.bounds[static_cast<std::size_t>(c)], hi = cells.bounds[static_cast<std::size_t>(c) + 1];
+    const int k = edge || defines ? parts : 1;
+    for (int q = 0; q < k; ++q) {
+      out.bounds.push_back(q + 1 == k ? hi : lo + (hi - lo) * (q + 1) / k);
+      out.enclosures.push_back(e);
+      if (k > 1) fresh.push_back(out.enclosures.size() - 1);
+    }
+  }
+  detail::parallel_for(fresh.size(), threads, [&](std::size_t i) {
+    const std::size_t c = fresh[i];
+    out.enclosures[c] = loop.enclose(out.bounds[c], out.bounds[c + 1]);
+  });
+  return out;
+}
+
+}  // namespace
+
 VerifyReport verify(const Config& config, const ControllerTable& table, double target, const VerifyOptions& options) {
   if (options.cells < 1) throw InputError("verify: --cells must be at least 1");
   if (!(target >= 0.0 && target <= config.limits.speed_max)) {
@@ -231,25 +184,36 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
                      std::to_string(config.limits.speed_max) + "]");
   }
   const auto start = std::chrono::steady_clock::now();
-  const CellGrid grid = CellGrid::uniform(0.0, config.limits.speed_max, options.cells);
-  const auto n = static_cast<std::size_t>(grid.size());
+  const ClosedLoop closed_loop(config, table, options.closed_loop);
+  Cells cells;
+  cells.bounds = CellGrid::uniform(0.0, config.limits.speed_max, options.cells).bounds();
+  cells.enclosures.resize(static_cast<std::size_t>(options.cells));
+  detail::parallel_for(cells.enclosures.size(), options.threads, [&](std::size_t i) {
+    cells.enclosures[i] = closed_loop.enclose(cells.bounds[i], cells.bounds[i + 1]);
+  });
+  // The goal set's edges, to a finer resolution.
+  for (int round = 0; round < options.edge_rounds && options.edge_parts > 1; ++round) {
+    const auto span = smallest_invariant_span(cells.loop(), target);
+    if (!span) break;
+    // Cells whose images come within a cell of an edge may define it (half
+    // a cell in later rounds).
+    const double cell = config.limits.speed_max / options.cells;
+    cells = refine_edges(cells, *span, cell / (round + 1), options.edge_parts, closed_loop, options.threads);
+  }
+
+  const std::size_t n = cells.enclosures.size();
+  const TransitionTable loop = cells.loop();
+  const CellGrid& grid = loop.grid();
   VerifyReport report;
   report.target = target;
   report.disturbance = config.disturbance;
   report.cells.resize(n);
   std::vector<std::optional<Counterexample>> counterexamples(n);
-  TransitionTable loop(grid, 1);
-  // One partition of the measured speeds for all cells: every cell's window
-  // [lo - dw, hi + dw] is covered by the pieces that reach into it, and each
-  // piece's controls are prepared once.
-  const double dw = config.disturbance.speed;
-  const auto pieces = prepare_measured(config, table, R::down(-dw), R::up(config.limits.speed_max + dw), options);
   detail::parallel_for(n, options.threads, [&](std::size_t i) {
-    const int c = static_cast<int>(i);
+    const CellEnclosure& e = cells.enclosures[i];
     CellResult& cell = report.cells[i];
-    cell.lo = grid.lo(c);
-    cell.hi = grid.hi(c);
-    const CellEnclosure e = enclose_cell_bisecting(config, table, pieces, cell.lo, cell.hi, options, options.cell_bisections);
+    cell.lo = cells.bounds[i];
+    cell.hi = cells.bounds[i + 1];
     cell.next_lo = e.next_lo;
     cell.next_hi = e.next_hi;
     if (e.fall_free) {
@@ -261,7 +225,6 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
       }
       cell.status = counterexamples[i] ? CellStatus::fails : CellStatus::unknown;
     }
-    loop.set(c, 0, CellTransition{e.fall_free, e.next_lo, e.next_hi});
     // Eq. 17, proved: every reachable |w_next - w*| below every |w - w*| of the cell.
     const double nearest = (target >= cell.lo && target <= cell.hi) ? 0.0
                                                                       : std::min(std::abs(cell.lo - target), std::abs(cell.hi - target));
@@ -272,7 +235,6 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   // Set iteration on the single-control closed loop (the engine's own code).
   const std::vector<bool> viable = viable_cells(loop);
   report.viable_set = runs_of(grid, viable);
-  report.goal_set.reset();
   std::vector<bool> goal(n, false);
   if (const auto span = smallest_invariant_span(loop, target)) {
     report.goal_set = Range{grid.lo(span->first), grid.hi(span->second)};
@@ -281,7 +243,7 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   const std::vector<int> steps = min_step_value(loop, goal);
   bool all_reach = report.goal_set.has_value();
   int max_steps = 0;
-  std::size_t safe = 0, fails = 0;
+  double safe = 0.0, fails = 0.0;
   std::vector<bool> unproved(n, false);
   for (std::size_t i = 0; i < n; ++i) {
     CellResult& cell = report.cells[i];
@@ -289,18 +251,21 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
     if (steps[i] >= 0) cell.steps_to_goal = steps[i];
     all_reach = all_reach && steps[i] >= 0;
     max_steps = std::max(max_steps, steps[i]);
-    safe += cell.status == CellStatus::safe;
-    fails += cell.status == CellStatus::fails;
+    const double share = (cell.hi - cell.lo) / config.limits.speed_max;
+    safe += cell.status == CellStatus::safe ? share : 0.0;
+    fails += cell.status == CellStatus::fails ? share : 0.0;
     unproved[i] = !cell.lyapunov_decrease;
     if (counterexamples[i]) report.counterexamples.push_back(*counterexamples[i]);
   }
   if (all_reach) report.max_steps_to_goal = max_steps;
   const auto lyap = runs_of(grid, unproved);
   if (!lyap.empty()) report.lyapunov_goal_set = Range{lyap.front()[0], lyap.back()[1]};
-  report.safe_fraction = static_cast<double>(safe) / static_cast<double>(n);
-  report.fails_fraction = static_cast<double>(fails) / static_cast<double>(n);
-  report.unknown_fraction = 1.0 - report.safe_fraction - report.fails_fraction;
-  report.certified = safe == n && std::all_of(viable.begin(), viable.end(), [](bool v) { return v; });
+  const bool all_safe = std::all_of(report.cells.begin(), report.cells.end(),
+                                    [](const CellResult& c) { return c.status == CellStatus::safe; });
+  report.safe_fraction = all_safe ? 1.0 : std::min(safe, 1.0);
+  report.fails_fraction = std::min(fails, 1.0 - report.safe_fraction);
+  report.unknown_fraction = std::max(0.0, 1.0 - report.safe_fraction - report.fails_fraction);
+  report.certified = all_safe && std::all_of(viable.begin(), viable.end(), [](bool v) { return v; });
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;
 }

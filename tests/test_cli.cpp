@@ -51,7 +51,7 @@ TEST(Cli, VerifyRefutesTheConstantTableAndWritesJson) {
   const nlohmann::json j = nlohmann::json::parse(in);
   EXPECT_EQ(j["certified"], false);
   EXPECT_FALSE(j["counterexamples"].empty());
-  EXPECT_EQ(j["cells"].size(), 200u);
+  EXPECT_GE(j["cells"].size(), 200u);  // the goal set's edge cells are split finer
 }
 
 TEST(Cli, SimulateReportsFallsByMode) {

@@ -8,88 +8,121 @@
 namespace ipwalk {
 namespace {
 
-/// The code's disturbances at a coarse resolution, so the test runs in well
-/// under a second.
-Config coarse(Config c) {
-  c.engine = EngineSettings{128, 24, 32};
-  c.verify_cells = 400;
-  c.table_points = 30;
-  return c;
+Config code_config() { return load_config(testing::source_path("grids/ranger-code.yaml")); }
+
+DesignOptions no_bound() {
+  DesignOptions o;
+  o.bound.reset();
+  return o;
 }
 
-TEST(Design, EveryTargetIsCertifiedAndTheTablesVerifyAgain) {
-  const Config c = coarse(load_config(testing::source_path("grids/ranger-code.yaml")));
-  const DesignReport report = design(c, {});
+double width(const Range& r) { return r[1] - r[0]; }
+
+TEST(Design, EveryTargetIsCertifiedWithinThreeStepsAndTheTablesVerifyAgain) {
+  const Config c = code_config();
+  const DesignReport report = design(c, {}, no_bound());
   ASSERT_EQ(report.controllers.size(), c.targets.size());
   for (const DesignedController& d : report.controllers) {
-    EXPECT_TRUE(d.certificate.certified) << d.name << ": " << d.note;
-    EXPECT_TRUE(d.certificate.max_steps_to_goal.has_value()) << d.name << ": every speed reaches the goal";
-    EXPECT_GE(static_cast<int>(d.table.size()), c.table_points);
+    ASSERT_TRUE(d.table.has_value()) << d.name << ": " << d.note;
+    EXPECT_TRUE(d.certified()) << d.name << ": " << d.note;
+    ASSERT_TRUE(d.certificate.max_steps_to_goal.has_value()) << d.name;
+    EXPECT_LE(*d.certificate.max_steps_to_goal, 3) << d.name;
+    EXPECT_LE(static_cast<int>(d.table->size()), c.engine.max_nodes);
+    const Range goal = *d.certificate.goal_set;
+    EXPECT_LE(goal[0], d.target);
+    EXPECT_GE(goal[1], d.target);
+    EXPECT_GT(goal[0], 0.0) << d.name << ": the goal set holds standstill";
+    // The front: fewer steps cost width, and the chosen point is on it.
+    for (std::size_t k = 1; k < d.front.size(); ++k) {
+      EXPECT_GT(d.front[k].max_steps, d.front[k - 1].max_steps);
+      EXPECT_LT(d.front[k].width, d.front[k - 1].width);
+    }
     // The exported table is the certified one: an independent verification
-    // (other seed, other thread count) agrees.
+    // (other seed, other thread count) agrees on everything.
     VerifyOptions o;
-    o.cells = c.verify_cells;
     o.seed = 99;
     o.threads = 1;
-    const VerifyReport again = verify(c, d.table, d.target, o);
+    const VerifyReport again = verify(c, *d.table, d.target, o);
     EXPECT_TRUE(again.certified) << d.name;
-    ASSERT_TRUE(again.goal_set.has_value());
-    EXPECT_LE((*again.goal_set)[0], d.target);
-    EXPECT_GE((*again.goal_set)[1], d.target);
+    EXPECT_EQ(again.goal_set, d.certificate.goal_set);
+    EXPECT_EQ(again.max_steps_to_goal, d.certificate.max_steps_to_goal);
     // And the paper's Monte Carlo test sees no fall.
-    const SimulationReport sim = simulate(c, d.table, {200, 200, 3, 0});
+    const SimulationReport sim = simulate(c, *d.table, {200, 200, 3, 0});
     EXPECT_EQ(sim.falls, 0) << d.name;
   }
 }
 
-TEST(Design, InsertsNodesWhereFewEvenNodesCannotBeCertified) {
-  const Config c = coarse(load_config(testing::source_path("grids/ranger-code.yaml")));
-  DesignOptions o;
-  o.points = 5;  // far too few for these controllers
-  const DesignReport report = design(c, {}, o);
-  int inserted = 0;
-  for (const DesignedController& d : report.controllers) {
-    EXPECT_TRUE(d.certificate.certified) << d.name << ": " << d.note;
-    EXPECT_TRUE(d.certificate.max_steps_to_goal.has_value()) << d.name;
-    EXPECT_EQ(static_cast<int>(d.table.size()), d.even_points + d.inserted_points);
-    inserted += d.inserted_points;
-    // The exported table is the one the certificate is about.
-    VerifyOptions v;
-    v.cells = c.verify_cells;
-    EXPECT_TRUE(verify(c, d.table, d.target, v).certified) << d.name;
-  }
-  EXPECT_GT(inserted, 0);
+TEST(Design, AnyFiniteStepCountBuysANarrowerGoal) {
+  const Config c = code_config();
+  DesignOptions any = no_bound();
+  any.max_steps.reset();
+  const double target = c.targets[1];
+  const DesignedController three = design(c, {target}, no_bound()).controllers[0];
+  const DesignedController narrow = design(c, {target}, any).controllers[0];
+  ASSERT_TRUE(three.certified() && narrow.certified()) << three.note << " / " << narrow.note;
+  EXPECT_LT(width(*narrow.certificate.goal_set), width(*three.certificate.goal_set));
+  EXPECT_GT(*narrow.certificate.max_steps_to_goal, 3);
+}
+
+TEST(Design, ReportsAProvedLowerBoundBelowTheCertifiedWidth) {
+  const Config c = code_config();
+  const DesignedController d = design(c, {c.targets[0]}).controllers[0];
+  ASSERT_TRUE(d.certified()) << d.note;
+  ASSERT_TRUE(d.width_bound.has_value());
+  EXPECT_GT(d.width_bound->bound, 0.0);
+  EXPECT_LT(d.width_bound->bound, width(*d.certificate.goal_set));
+  const nlohmann::json j = summary_json(d);
+  EXPECT_NEAR(j["width_ratio"].get<double>(), width(*d.certificate.goal_set) / d.width_bound->bound, 1e-12);
+  EXPECT_TRUE(j["front"].is_array());
+  EXPECT_FALSE(j["front"].empty());
 }
 
 TEST(Design, ResultDoesNotDependOnThreadCount) {
-  const Config c = coarse(load_config(testing::source_path("grids/ranger-code.yaml")));
-  DesignOptions one, two;
+  const Config c = code_config();
+  DesignOptions one = no_bound(), two = no_bound();
   one.threads = 1;
   two.threads = 2;
-  const DesignReport a = design(c, {c.targets[1]}, one), b = design(c, {c.targets[1]}, two);
-  EXPECT_EQ(a.controllers[0].table.speeds(), b.controllers[0].table.speeds());
-  EXPECT_EQ(a.controllers[0].table.push_off(), b.controllers[0].table.push_off());
-  EXPECT_EQ(a.controllers[0].table.step_angle(), b.controllers[0].table.step_angle());
+  const DesignReport a = design(c, {c.targets[1], c.targets[2]}, one), b = design(c, {c.targets[1], c.targets[2]}, two);
+  for (std::size_t k = 0; k < 2; ++k) {
+    ASSERT_TRUE(a.controllers[k].table && b.controllers[k].table);
+    EXPECT_EQ(a.controllers[k].table->speeds(), b.controllers[k].table->speeds());
+    EXPECT_EQ(a.controllers[k].table->push_off(), b.controllers[k].table->push_off());
+    EXPECT_EQ(a.controllers[k].table->step_angle(), b.controllers[k].table->step_angle());
+  }
 }
 
 TEST(Design, RejectsBadRequests) {
-  const Config c = coarse(testing::paper_config());
+  const Config c = code_config();
   EXPECT_THROW(design(c, {5.0}), InputError);
   DesignOptions o;
-  o.points = 1;
+  o.max_steps = 0;
   EXPECT_THROW(design(c, {}, o), InputError);
+  DesignOptions nodes;
+  nodes.max_nodes = 2;
+  EXPECT_THROW(design(c, {}, nodes), InputError);
 }
 
-TEST(Design, ExportedJsonCarriesTheCertificate) {
-  const Config c = coarse(load_config(testing::source_path("grids/ranger-code.yaml")));
-  const DesignReport report = design(c, {c.targets[0]});
-  const nlohmann::json j = to_json(report.controllers[0], c);
-  EXPECT_EQ(j["omega"].size(), report.controllers[0].table.size());
+TEST(Design, TooFewNodesIsSaidNotHidden) {
+  const Config c = code_config();
+  DesignOptions o = no_bound();
+  o.max_nodes = 4;  // far too few for these controllers
+  const DesignedController d = design(c, {c.targets[1]}, o).controllers[0];
+  EXPECT_FALSE(d.certified());
+  EXPECT_FALSE(d.note.empty());
+}
+
+TEST(Design, ExportedJsonCarriesTheCertificateAndTheFront) {
+  const Config c = code_config();
+  const DesignedController d = design(c, {c.targets[0]}, no_bound()).controllers[0];
+  ASSERT_TRUE(d.table.has_value());
+  const nlohmann::json j = to_json(d, c);
+  EXPECT_EQ(j["omega"].size(), d.table->size());
   EXPECT_EQ(j["certificate"]["certified"], true);
   EXPECT_EQ(j["certificate"]["steps_to_goal_per_node"].size(), j["omega"].size());
   EXPECT_TRUE(j["config"].contains("disturbance"));
+  EXPECT_EQ(j["design"]["front"].size(), d.front.size());
   // The JSON is itself a readable table.
-  EXPECT_EQ(table_from_json(j, "mem").push_off(), report.controllers[0].table.push_off());
+  EXPECT_EQ(table_from_json(j, "mem").push_off(), d.table->push_off());
   EXPECT_EQ(c_symbol("ranger-code-w0.639"), "ranger_code_w0_639");
 }
 

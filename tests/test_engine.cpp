@@ -99,7 +99,6 @@ class CapturePointModel {
 };
 
 static_assert(SetModel<CapturePointModel>);
-static_assert(SetModel<WalkerModel>);
 
 struct Capturability {
   double growth = std::exp(std::sqrt(9.81 / 0.9) * 0.3);  // exp(w0 T), z0 = 0.9 m, T = 0.3 s
@@ -169,45 +168,6 @@ TEST(CapturePointValidation, NStepSetsAreSoundAndCompleteAtEveryResolution) {
     for (std::size_t n = 1; n < sets.reach.size(); ++n) EXPECT_GE(sets.reach[n], sets.reach[n - 1]);
     EXPECT_LE(sets.reach.back(), cp.step_max / (cp.growth - 1.0));
   }
-}
-
-// ------------------------------------------------------------- walker model
-
-// Soundness of the walker's measured-speed transitions: sample true speeds
-// consistent with the measured cell, disturbances in D, and the next
-// measurement; a fall-free transition never falls and always contains it.
-TEST(WalkerModel, TransitionsContainSampledSteps) {
-  const Config c = testing::paper_config();
-  const WalkerModel model(c, 64, 12, 12);
-  const CellGrid& grid = model.grid();
-  EXPECT_DOUBLE_EQ(grid.domain_lo(), -c.disturbance.speed);
-  EXPECT_DOUBLE_EQ(grid.domain_hi(), c.limits.speed_max + c.disturbance.speed);
-  std::mt19937_64 rng(9);
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  const auto sym = [&](double h) { return h * (2 * unit(rng) - 1); };
-  const Disturbance& d = c.disturbance;
-  long long ok = 0;
-  std::vector<CellTransition> row(static_cast<std::size_t>(model.control_count()));
-  for (int cell = 0; cell < grid.size(); cell += 3) {
-    model.transitions(cell, row);
-    for (int u = 0; u < model.control_count(); ++u) {
-      const CellTransition& t = row[static_cast<std::size_t>(u)];
-      if (!t.fall_free) continue;
-      ++ok;
-      const Control<double> control = model.control(u);
-      for (int s = 0; s < 30; ++s) {
-        const double measured = grid.lo(cell) + (grid.hi(cell) - grid.lo(cell)) * unit(rng);
-        const double speed = std::clamp(measured + sym(d.speed), 0.0, c.limits.speed_max);
-        const Step<double> st = step(speed, control.push_off + sym(d.push_off), control.step_angle + sym(d.step_angle),
-                                     c.walker.leg_length + sym(d.leg_length), c.walker);
-        ASSERT_FALSE(first_failure(st).has_value()) << "cell " << cell << " control " << u;
-        const double next_measured = st.speed_next + sym(d.speed);
-        ASSERT_GE(next_measured, t.next_lo);
-        ASSERT_LE(next_measured, t.next_hi);
-      }
-    }
-  }
-  EXPECT_GT(ok, 200);
 }
 
 }  // namespace

@@ -3,10 +3,28 @@
 #include <gtest/gtest.h>
 
 #include "fixtures.hpp"
-#include "ipwalk/refine.hpp"
 
 namespace ipwalk {
 namespace {
+
+/// Eq. 16 computed independently of the NLP: the sum over the 16 corners of
+/// D_max of (w_next - target)^2, the true speed w0 + dw clipped at 0.
+double corner_objective(const Config& c, double measured, double target, const Control<double>& u) {
+  const Disturbance& d = c.disturbance;
+  double sum = 0.0;
+  for (double sl : {-1.0, 1.0})
+    for (double sp : {-1.0, 1.0})
+      for (double sa : {-1.0, 1.0})
+        for (double sw : {-1.0, 1.0}) {
+          const StepGeometry<double> g =
+              step_geometry(u.step_angle + sa * d.step_angle, c.walker.leg_length + sl * d.leg_length, c.walker);
+          const double plus = speed_after_strike(swing_down(std::max(0.0, measured + sw * d.speed), g),
+                                                 u.push_off + sp * d.push_off, g);
+          const double next = swing_up_or_stall(plus, g);
+          sum += (next - target) * (next - target);
+        }
+  return sum;
+}
 
 Config code_config() { return load_config(testing::source_path("grids/ranger-code.yaml")); }
 

@@ -159,7 +159,11 @@ TEST(Verify, JsonHasTheDocumentedKeys) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
   for (const char* key : {"l", "p", "phi", "omega"}) EXPECT_TRUE(j["disturbance"].contains(key)) << key;
-  ASSERT_EQ(j["cells"].size(), 100u);
+  // 100 cells, the ones at the goal set's edges split finer: they still tile [0, speed_max].
+  ASSERT_GE(j["cells"].size(), 100u);
+  EXPECT_EQ(j["cells"].front()["lo"], 0.0);
+  EXPECT_EQ(j["cells"].back()["hi"], c.limits.speed_max);
+  for (std::size_t i = 1; i < j["cells"].size(); ++i) EXPECT_EQ(j["cells"][i]["lo"], j["cells"][i - 1]["hi"]);
   for (const char* key : {"lo", "hi", "status", "next"}) EXPECT_TRUE(j["cells"][0].contains(key)) << key;
   EXPECT_EQ(j["cells"][0]["status"], "safe");
 }

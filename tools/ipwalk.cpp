@@ -17,6 +17,7 @@
 #include "ipwalk/design.hpp"
 #include "ipwalk/nlp.hpp"
 #include "ipwalk/io.hpp"
+#include "ipwalk/limits.hpp"
 #include "ipwalk/simulate.hpp"
 #include "ipwalk/verify.hpp"
 
@@ -108,21 +109,55 @@ nlohmann::json simulation_json(const SimulationReport& s) {
           {"steps_per_second", s.steps_per_second}};
 }
 
+std::string steps_text(std::optional<int> steps) { return steps ? std::to_string(*steps) : std::string("-"); }
+
 void print_design(const DesignReport& report, std::ostream& out) {
-  out << "| controller | target (rad/s) | certified | goal set (rad/s) | worst-case steps | nodes (inserted) | refined | seconds |\n"
-      << "|---|---|---|---|---|---|---|---|\n";
+  out << "| controller | target (rad/s) | certified | goal set (rad/s) | width | worst-case steps | proved width >= | "
+         "ratio | nodes | seconds |\n"
+      << "|---|---|---|---|---|---|---|---|---|---|\n";
   for (const DesignedController& c : report.controllers) {
     const VerifyReport& r = c.certificate;
-    out << "| " << c.name << " | " << fixed(c.target) << " | " << (r.certified ? "yes" : "NO") << " | "
-        << (r.goal_set ? "[" + fixed((*r.goal_set)[0]) + ", " + fixed((*r.goal_set)[1]) + "]" : std::string("none")) << " | "
-        << (r.max_steps_to_goal ? std::to_string(*r.max_steps_to_goal) : std::string("-")) << " | " << c.table.size()
-        << " (" << c.inserted_points << ") | " << c.refined_nodes << " | " << fixed(c.seconds, 3) << " |\n";
+    const bool goal = c.table && r.goal_set;
+    const double width = goal ? (*r.goal_set)[1] - (*r.goal_set)[0] : 0.0;
+    out << "| " << c.name << " | " << fixed(c.target) << " | " << (c.certified() ? "yes" : "NO") << " | "
+        << (goal ? "[" + fixed((*r.goal_set)[0]) + ", " + fixed((*r.goal_set)[1]) + "]" : std::string("none")) << " | "
+        << (goal ? fixed(width) : std::string("-")) << " | "
+        << (c.table ? steps_text(r.max_steps_to_goal) : std::string("-")) << " | "
+        << (c.width_bound ? fixed(c.width_bound->bound) : std::string("-")) << " | "
+        << (goal && c.width_bound && c.width_bound->bound > 0.0 ? fixed(width / c.width_bound->bound, 2) : std::string("-"))
+        << " | " << (c.table ? std::to_string(c.table->size()) : std::string("-")) << " | " << fixed(c.seconds, 3)
+        << " |\n";
   }
-  out << "total " << fixed(report.seconds, 3) << " s (engine transitions " << fixed(report.transition_seconds, 3)
-      << " s)\n";
+  out << "total " << fixed(report.seconds, 3) << " s\n";
   for (const DesignedController& c : report.controllers) {
-    if (!c.certificate.certified) out << "WARNING: " << c.name << " is " << c.note << "\n";
+    out << c.name << " front (design engine; worst-case steps: goal width):";
+    for (const FrontPoint& p : c.front) out << "  " << p.max_steps << ": " << fixed(p.width);
+    out << "\n";
   }
+  for (const DesignedController& c : report.controllers) {
+    if (!c.note.empty()) out << "WARNING: " << c.name << ": " << c.note << "\n";
+  }
+}
+
+void print_limits(const LimitsReport& report, std::ostream& out) {
+  out << "| target (rad/s) | proved width >= | certified width <= | ratio | proved radius >= | certified radius <= | "
+         "ratio | narrowest certified goal set | seconds |\n"
+      << "|---|---|---|---|---|---|---|---|---|\n";
+  const auto text = [](const std::optional<double>& x) { return x ? fixed(*x) : std::string("-"); };
+  const auto ratio = [](const std::optional<double>& lo, const std::optional<double>& hi) {
+    return lo && hi && *lo > 0.0 ? fixed(*hi / *lo, 3) : std::string("-");
+  };
+  for (const TargetLimits& t : report.targets) {
+    const std::optional<double> wl = t.width_bound ? std::optional<double>(t.width_bound->bound) : std::nullopt;
+    const std::optional<double> rl = t.radius_bound ? std::optional<double>(t.radius_bound->bound) : std::nullopt;
+    const std::optional<double> wu = t.width_upper(), ru = t.radius_upper();
+    const auto& g = t.narrowest ? t.narrowest->certificate.goal_set : std::optional<Range>();
+    out << "| " << fixed(t.target) << " | " << text(wl) << " | " << text(wu) << " | " << ratio(wl, wu) << " | "
+        << text(rl) << " | " << text(ru) << " | " << ratio(rl, ru) << " | "
+        << (g ? "[" + fixed((*g)[0]) + ", " + fixed((*g)[1]) + "]" : std::string("none")) << " | "
+        << fixed(t.seconds, 3) << " |\n";
+  }
+  out << "total " << fixed(report.seconds, 3) << " s\n";
 }
 
 /// Everything the command line sets.
@@ -131,7 +166,7 @@ struct Args {
   std::optional<double> target;
   std::optional<int> cells, points;
   std::vector<double> targets;
-  bool no_refine = false;
+  std::string max_steps = "3";
   VerifyOptions verify;
   SimulateOptions simulate;
   DesignOptions design;
@@ -171,38 +206,61 @@ int run_simulate(const Config& config, const Args& a) {
   return 0;
 }
 
+/// --max-steps: a positive count or "none".
+std::optional<int> parse_max_steps(const std::string& text) {
+  if (text == "none") return std::nullopt;
+  try {
+    std::size_t used = 0;
+    const int k = std::stoi(text, &used);
+    if (used == text.size() && k >= 1) return k;
+  } catch (const std::exception&) {
+  }
+  throw InputError("design: --max-steps must be a positive integer or 'none', got '" + text + "'");
+}
+
 int run_design(const Config& config, Args a) {
-  a.design.points = a.points;
-  a.design.refine = !a.no_refine;
+  a.design.max_steps = parse_max_steps(a.max_steps);
   const bool terminal = isatty(STDERR_FILENO) != 0;
   const DesignReport report = design(config, a.targets, a.design, [&](const std::string& message) {
     if (terminal) std::cerr << "  ... " << message << "\n";
   });
   std::filesystem::create_directories(a.out_dir);
   nlohmann::json controllers = nlohmann::json::array();
+  int written = 0;
   for (const DesignedController& c : report.controllers) {
+    controllers.push_back(summary_json(c));
+    if (!c.table) continue;
     const std::string stem = (std::filesystem::path(a.out_dir) / c.name).string();
-    write_text(stem + ".csv", table_to_csv(c.table));
+    write_text(stem + ".csv", table_to_csv(*c.table));
     write_json(stem + ".json", to_json(c, config));
-    write_text(stem + ".h", table_to_c_header(c.table, c_symbol(c.name),
+    write_text(stem + ".h", table_to_c_header(*c.table, c_symbol(c.name),
                                               c.name + ": target " + fixed(c.target, 6) + " rad/s, " +
                                                   (c.certificate.certified ? "certified" : "NOT certified") +
                                                   " by ipwalk over the disturbance box of " + a.config_path));
-    // The paper's layout (struct C) shares one speed column: one file per
-    // controller, whose nodes may differ where some were inserted.
     if (a.format == "mat") {
-      write_mat(stem + ".mat", MatTables{c.table.speeds(), {c.target}, {c.table.push_off()}, {c.table.step_angle()}});
+      write_mat(stem + ".mat", MatTables{c.table->speeds(), {c.target}, {c.table->push_off()}, {c.table->step_angle()}});
     }
-    controllers.push_back(summary_json(c));
+    ++written;
   }
   write_json((std::filesystem::path(a.out_dir) / "report.json").string(),
-             {{"config", a.config_path}, {"controllers", controllers}, {"seconds", report.seconds},
-              {"transition_seconds", report.transition_seconds}});
+             {{"config", a.config_path}, {"controllers", controllers}, {"seconds", report.seconds}});
   print_design(report, std::cout);
-  std::cout << "wrote " << report.controllers.size() << " controllers (.csv, .json, .h) and report.json to " << a.out_dir
-            << "\n";
+  std::cout << "wrote " << written << " controllers (.csv, .json, .h) and report.json to " << a.out_dir << "\n";
   const bool all = std::all_of(report.controllers.begin(), report.controllers.end(),
-                               [](const DesignedController& c) { return c.certificate.certified; });
+                               [](const DesignedController& c) { return c.certified(); });
+  return all ? 0 : 1;
+}
+
+int run_limits(const Config& config, const Args& a) {
+  LimitsOptions o;
+  o.threads = a.design.threads;
+  const LimitsReport report = limits(config, a.targets, o);
+  print_limits(report, std::cout);
+  if (!a.json_path.empty()) write_json(a.json_path, to_json(report));
+  // Every target bracketed: both bounds proved / certified.
+  const bool all = std::all_of(report.targets.begin(), report.targets.end(), [](const TargetLimits& t) {
+    return t.width_bound && t.radius_bound && t.width_upper() && t.radius_upper();
+  });
   return all ? 0 : 1;
 }
 
@@ -327,10 +385,20 @@ int main(int argc, char** argv) {
   config_arg(design_cmd);
   design_cmd->add_option("--out", a.out_dir, "output folder");
   design_cmd->add_option("--target", a.targets, "target speeds, rad/s (default: the config's)");
-  design_cmd->add_option("--points", a.points, "even table nodes (default: the config's table_points)")->check(CLI::Range(2, 100000));
+  design_cmd->add_option("--max-steps", a.max_steps,
+                         "export the narrowest certified goal set entered within this many worst-case steps, or 'none' "
+                         "for the narrowest with any finite count (default 3)");
+  design_cmd->add_option("--max-nodes", a.design.max_nodes, "most table nodes (default: the config's engine.max_nodes)")
+      ->check(CLI::Range(4, 100000));
   design_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
   design_cmd->add_option("--format", a.format, "also write the tables as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
-  design_cmd->add_flag("--no-refine", a.no_refine, "skip the Ceres refinement (engine controls only)");
+
+  auto* limits_cmd = app.add_subcommand(
+      "limits", "Proved lower bounds on the goal set any static feedback can hold, and certified upper bounds");
+  config_arg(limits_cmd);
+  limits_cmd->add_option("--target", a.targets, "target speeds, rad/s (default: the config's)");
+  limits_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  limits_cmd->add_option("--json", a.json_path, "write the bounds as JSON");
 
   auto* nlp_cmd = app.add_subcommand("nlp", "The paper's NLP design (Ipopt), one table per target");
   config_arg(nlp_cmd);
@@ -363,6 +431,7 @@ int main(int argc, char** argv) {
     if (verify_cmd->parsed()) return run_verify(config, a);
     if (sim_cmd->parsed()) return run_simulate(config, a);
     if (design_cmd->parsed()) return run_design(config, a);
+    if (limits_cmd->parsed()) return run_limits(config, a);
     if (nlp_cmd->parsed()) return run_nlp(config, a);
     if (check_cmd->parsed()) return run_paper_check(config, a);
     if (compare_cmd->parsed()) return run_compare(config, a);

@@ -40,7 +40,7 @@ struct TargetComparison {
 struct CompareOptions {
   SimulateOptions simulate;  ///< the paper's protocol by default (10^3 x 10^3)
   int threads = 0;
-  int points = 0;  ///< table nodes (0: the config's)
+  int points = 0;  ///< nodes of the NLP tables (0: the config's table_points)
 };
 
 /// Measures a table on the common scale.

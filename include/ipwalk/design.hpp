@@ -1,6 +1,6 @@
-// `ipwalk design`: the engine, Ceres refinement and the certified verifier,
-// end to end. What leaves design() is certified, or says which target could
-// not be and why.
+// `ipwalk design`: per target, the width-steps front of the design engine,
+// the table of the chosen point and its certificate from the verifier. What
+// leaves design() is certified, or says which target could not be and why.
 #pragma once
 
 #include <functional>
@@ -10,7 +10,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "ipwalk/engine.hpp"
+#include "ipwalk/bounds.hpp"
+#include "ipwalk/front.hpp"
 #include "ipwalk/model.hpp"
 #include "ipwalk/table.hpp"
 #include "ipwalk/verify.hpp"
@@ -18,47 +19,93 @@
 namespace ipwalk {
 
 struct DesignOptions {
-  std::optional<int> points;  ///< even table nodes (default: config.table_points)
-  bool refine = true;         ///< Ceres refinement of each node (eq. 16)
-  int max_rounds = 4;         ///< node-insertion rounds before giving up on a target
-  int max_points = 400;       ///< no more nodes than this per table
-  int threads = 0;            ///< 0 = all cores; the result does not depend on it
-  VerifyOptions verify;       ///< cells default to config.verify_cells
+  /// The exported point of the front: the narrowest goal set that every
+  /// speed enters within this many worst-case steps; nullopt: the narrowest
+  /// with any finite number.
+  std::optional<int> max_steps = 3;
+  std::optional<int> max_nodes;  ///< default: the config's engine.max_nodes
+  /// Goal widths of the front, relative to the narrowest invariant goal: (1 + r) times it.
+  std::vector<double> excesses = {0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0, 1.5};
+  int attempts = 5;   ///< widenings of the goal when the certificate falls short of the design
+  /// The proved lower bound on the goal width reported beside each design
+  /// (nullopt: none); coarser than `ipwalk limits` uses, to keep design fast.
+  std::optional<BoundOptions> bound = BoundOptions{2e-3, 12, 1, 400000};
+  int threads = 0;    ///< 0 = all cores; the result does not depend on it
+  VerifyOptions verify;  ///< cells default to config.verify_cells
+};
+
+/// One point of the front: a goal interval and the worst-case steps into it.
+struct FrontPoint {
+  int max_steps = 0;
+  Range goal_set{};
+  double width = 0.0;
 };
 
 /// One designed controller, with its certificate.
 struct DesignedController {
-  std::string name;  ///< "<config name>-<target>", the file stem
+  std::string name;  ///< "<config name>-w<target>", the file stem
   double target = 0.0;
-  ControllerTable table;
+  std::optional<int> max_steps;          ///< what was asked
+  std::optional<ControllerTable> table;  ///< none if the engine found no goal set at all
   VerifyReport certificate;
-  int even_points = 0;      ///< nodes asked for
-  int inserted_points = 0;  ///< nodes added where the controller bends
-  int refined_nodes = 0;    ///< nodes whose final control came from Ceres
-  std::string note;         ///< why it is not certified (empty when certified)
+  Range designed_goal{};                 ///< the goal the table was built for
+  int designed_steps = 0;                ///< the design engine's steps into it
+  std::optional<Range> narrowest;        ///< the design engine's narrowest invariant goal
+  std::vector<FrontPoint> front;         ///< the design engine's front (steps ascending)
+  std::optional<GoalBound> width_bound;  ///< proved: no goal set of any static feedback is narrower
+  int attempts = 0;                      ///< tables built before this one was kept
+  std::string note;                      ///< why it is not certified, or falls short of what was asked
   double seconds = 0.0;
+
+  bool certified() const { return table && certificate.certified && certificate.max_steps_to_goal.has_value(); }
 };
 
 struct DesignReport {
   std::vector<DesignedController> controllers;
-  double transition_seconds = 0.0;  ///< the engine's shared transition table
-  double seconds = 0.0;             ///< total
+  double seconds = 0.0;
 };
 
 /// Progress messages for long runs (the CLI prints them on a terminal).
 using Progress = std::function<void(const std::string&)>;
 
-/// Designs one certified controller per target (default: the config's).
+/// Designs one controller per target (default: the config's).
 DesignReport design(const Config& config, const std::vector<double>& targets, const DesignOptions& options = {},
                     const Progress& progress = {});
 
+/// How finely the design engine works and what it keeps in reserve.
+struct EngineResolution {
+  int measured_pieces;  ///< measured-speed pieces per dw
+  double slack_share;   ///< push-off slack and heel-strike margin, as a share of dp
+};
+/// The config's own resolution (`ipwalk design`).
+EngineResolution design_resolution(const Config& config);
+/// Four times finer, a third of the slack (`ipwalk limits`).
+EngineResolution fine_resolution(const Config& config);
+
+/// The design engine for a config at a resolution (its margins and grid).
+WindowModel design_model(const Config& config, const EngineResolution& resolution);
+FrontOptions design_front_options(const Config& config, const EngineResolution& resolution, const VerifyOptions& verify);
+
+/// The table the design engine builds for one goal interval, and its
+/// certificate. With `arrive`, the level sets must reach all of [0,
+/// speed_max] (else no table); without, a first ring on each side of the goal
+/// suffices, and speeds beyond the levels grown only need a fall-free step
+/// inside [0, speed_max].
+DesignedController certify_goal(const Config& config, const WindowModel& model, const FrontOptions& front,
+                                double target, const Range& goal, bool arrive, int max_nodes,
+                                const VerifyOptions& verify);
+
 /// The exported JSON of one controller: the table, the config values, the
-/// disturbance bounds, and its certificate (goal set, viable set, worst-case
-/// steps per node).
+/// disturbance bounds, its certificate (goal set, viable set, worst-case
+/// steps per node) and the front.
 nlohmann::json to_json(const DesignedController& controller, const Config& config);
 
 /// The short per-controller entry of report.json.
 nlohmann::json summary_json(const DesignedController& controller);
+
+/// The targets asked for (the config's when none), each checked to lie in
+/// [0, speed_max]; InputError naming `command` otherwise.
+std::vector<double> checked_targets(const Config& config, const std::vector<double>& targets, const std::string& command);
 
 /// A file-name-safe symbol for a controller name (letters, digits, '_').
 std::string c_symbol(const std::string& name);

@@ -1,8 +1,10 @@
-// The synthesis engine: robust set iteration over a discretised 1-D state
-// space and a finite set of controls. Written against a small model interface
-// (a cell grid, a control count, a certified one-step enclosure), so that the
-// walker, the linear inverted pendulum of the tests and the verifier's
-// single-control closed loop all run through the same set iteration.
+// Robust set iteration over a discretised 1-D state space and a finite set of
+// controls: the viable set, the smallest invariant interval around a target
+// and the robust minimum-step value function. Written against a small model
+// interface (a cell grid, a control count, a certified one-step enclosure),
+// so that the verifier's closed loop (one control: the table) and the linear
+// inverted pendulum of the tests run through the same code. The walker's own
+// abstraction for design is in window.hpp and synthesis.hpp.
 #pragma once
 
 #include <array>
@@ -119,61 +121,6 @@ bool achieves_value(const TransitionTable& table, const std::vector<int>& steps,
 
 /// Maximal runs of cells with flag set, as state intervals.
 std::vector<std::array<double, 2>> runs_of(const CellGrid& grid, const std::vector<bool>& flags);
-
-// ---------------------------------------------------------------------------
-// The walker as a SetModel: measured-speed cells, a grid of controls.
-
-/// The walker with sensing error, in measured-speed coordinates. For a
-/// measured cell Y the true speed lies in (Y +- dw) and >= 0; the next true
-/// speed is enclosed over that set, the control plus the actuation box and the
-/// leg-length box; the next measured speed lies in that +- dw. The grid spans
-/// [-dw, speed_max + dw] (every measured value a true speed in [0, speed_max]
-/// can produce), with one cell below 0 and one above speed_max, where the
-/// table's clamping makes the control constant.
-class WalkerModel {
- public:
-  WalkerModel(const Config& config, int speed_cells, int push_off_steps, int step_angle_steps);
-  const CellGrid& grid() const { return grid_; }
-  int control_count() const { return static_cast<int>(push_off_.size() * step_angle_.size()); }
-  Control<double> control(int index) const;
-  int push_off_steps() const { return static_cast<int>(push_off_.size()); }
-  int step_angle_steps() const { return static_cast<int>(step_angle_.size()); }
-  int control_index(int push_off_index, int step_angle_index) const {
-    return push_off_index * step_angle_steps() + step_angle_index;
-  }
-  /// Row `cell`: out[u] for every control u = control_index(i, j).
-  void transitions(int cell, std::span<CellTransition> out) const;
-  const Config& config() const { return config_; }
-
- private:
-  Config config_;
-  CellGrid grid_;
-  std::vector<double> push_off_;
-  std::vector<double> step_angle_;
-  /// Trigonometry of each step-angle grid point's actuation box, split in pieces.
-  static constexpr int kAnglePieces = 2;
-  std::vector<std::vector<AnglePiece>> geometry_;
-};
-
-/// The engine's controller for one target, before refinement.
-struct EngineDesign {
-  double target = 0.0;
-  std::optional<CellSpan> goal;            ///< measured-speed cells
-  std::vector<int> steps;                  ///< per measured cell, -1 = never
-  std::vector<bool> viable;                ///< per measured cell
-  std::vector<double> node_speeds;         ///< table nodes
-  std::vector<Control<double>> node_controls;
-  std::vector<int> node_steps;             ///< worst-case steps the engine guarantees per node (-1 none)
-  /// Per node, the box of grid controls around node_controls[k] that all
-  /// achieve the node's value: [push_off lo, hi], [step_angle lo, hi].
-  std::vector<std::array<double, 4>> node_boxes;
-};
-
-/// Controller extraction (per table node, a control achieving the node's
-/// value over the node's support [previous node, next node]; inside the goal
-/// set, the one that keeps the next-speed enclosure tightest around the target).
-EngineDesign extract_controller(const WalkerModel& model, const TransitionTable& transitions, double target,
-                                const std::vector<double>& node_speeds, int threads = 0);
 
 }  // namespace ipwalk
 

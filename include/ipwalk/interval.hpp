@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include <Eigen/Core>
@@ -98,10 +99,10 @@ struct NumTraits<ipwalk::Interval> : GenericNumTraits<double> {
 
 namespace ipwalk {
 
-/// An interval with enclosures of its derivatives with respect to the step
-/// angle and the leg length: the same templated step map, evaluated with it,
-/// bounds the slopes over a box (for the mean-value form).
-using DualInterval = ceres::Jet<Interval, 2>;
+/// An interval with enclosures of its derivatives with respect to the applied
+/// step angle, the true leg length and the applied push-off: the same
+/// templated step map, evaluated with it, bounds the slopes over a box.
+using SlopeInterval = ceres::Jet<Interval, 3>;
 
 /// Midpoint, so that templates written on scalar_value (table lookup) accept
 /// intervals; callers pass degenerate intervals where the point matters.
@@ -123,13 +124,15 @@ enum class ModeStatus : int {
   certain = 2,    ///< the margin is <= 0 on the whole box: this mode always occurs
 };
 
-/// Certified enclosure of one step over a StepBox.
+/// Certified enclosure of one step over a box of inputs. A NaN anywhere counts
+/// as "unknown": it proves nothing (no mode excluded, no mode certain, the
+/// next speed unbounded).
 struct StepEnclosure {
   static constexpr double kInf = std::numeric_limits<double>::infinity();
   /// Contains w_next for every point of the box at which the step is fall-free.
   /// Empty (lower > upper) when no such point can exist.
-  double next_lo = std::numeric_limits<double>::infinity();
-  double next_hi = -std::numeric_limits<double>::infinity();
+  double next_lo = kInf;
+  double next_hi = -kInf;
   /// Bounds on each signed failure margin over the box.
   /// Start as the identity of merge(): no box enclosed yet.
   std::array<double, kFailureModeCount> margin_lo = {kInf, kInf, kInf, kInf};
@@ -141,71 +144,82 @@ struct StepEnclosure {
   /// True when some mode is certain: every step from the box falls.
   bool falls() const;
   bool next_empty() const { return next_lo > next_hi; }
-  /// Union with another enclosure (hull of next speeds, extremes of margins).
+  /// Union with another enclosure (hull of next speeds, extremes of margins;
+  /// NaN widens to unbounded).
   void merge(const StepEnclosure& other);
 };
 
-/// How hard enclose_step works for tightness.
-struct EnclosureOptions {
-  int angle_pieces = 2;  ///< initial uniform split of the step-angle interval
-  int leg_pieces = 1;    ///< initial uniform split of the leg-length interval
-  int max_depth = 3;     ///< extra bisections of a piece whose modes are undecided
+/// The applied inputs of a step as a command moving along a straight segment
+/// plus an error box, s in [0, 1]:
+///   push-off   = start.push_off   + s (end.push_off   - start.push_off)   + e_p, e_p in push_error
+///   step angle = start.step_angle + s (end.step_angle - start.step_angle) + e_a, e_a in angle_error
+///   leg length in leg_length.
+/// A piece of a controller table is one such segment with D's actuation errors;
+/// a plain box of inputs has start = end = 0 and the box as its errors.
+struct CommandSegment {
+  Control<Interval> start{Interval(0.0), Interval(0.0)}, end{Interval(0.0), Interval(0.0)};
+  Interval push_error{0.0}, angle_error{0.0}, leg_length{1.0};
 };
 
-/// Certified enclosure of the step over `box`. Speed and push-off are handled
-/// exactly by monotonicity (corner evaluation) wherever the step angle lies in
-/// (0, 45 deg); step angle and leg length by the mean-value form (slopes from
-/// DualInterval), intersected with the natural interval extension. Outside
-/// (0, 45 deg) the natural extension over the whole box is used. Step angle
-/// and leg length are split and, where a mode is undecided, bisected further.
-StepEnclosure enclose_step(const StepBox& box, const Walker& walker,
-                           const EnclosureOptions& options = {});
+/// A command segment prepared for enclosures of its steps from a range of
+/// true speeds. While every applied angle lies in (0, 45 deg), w_next and
+/// each margin are monotone in the true speed and in the push-off error with
+/// known signs, so each bound sits on a known face of those two. On that
+/// face the signs in the segment position s, the angle error and the leg
+/// length come from interval slopes (SlopeInterval), decided one coordinate
+/// at a time: a coordinate whose sign is decided is fixed at its corner, which
+/// narrows the slopes of the others. Where every sign is decided the extreme
+/// is a corner, evaluated with thin intervals (tight to rounding); an
+/// undecided coordinate gets the mean-value remainder from its corner, unless
+/// the box is halved there (and each half decided again). The signs are
+/// decided once, over every true speed the segment will see, so an enclosure
+/// costs a few point evaluations. Outside
+/// (0, 45 deg) the natural extension over the whole box is used. Immutable
+/// once built: safe to share between threads.
+class SegmentEnclosure {
+ public:
+  /// `speeds`: every true speed enclose() will be asked about. `depth`: how
+  /// often a box may be halved for one bound where a sign stays undecided.
+  SegmentEnclosure(const CommandSegment& segment, const Walker& walker, const Interval& speeds, int depth = 4);
+  /// Every step from true speeds `speed` (lower >= 0) under the part s in
+  /// `position` of the segment (a sub-interval of [0, 1]).
+  StepEnclosure enclose(const Interval& speed, const Interval& position = Interval(0.0, 1.0)) const;
+  const CommandSegment& segment() const { return segment_; }
+
+  /// A part of the box over which one bound's signs were decided: its
+  /// position range along the segment, angle errors and leg lengths; the end
+  /// (0 low, 1 high) of each coordinate where the bound is attained, and the
+  /// slopes of the coordinates left undecided (mean-value remainder).
+  struct Leaf {
+    Interval position{0.0, 1.0}, angle_error, leg_length;
+    std::array<int, 3> end{};
+    std::array<bool, 3> decided{};
+    std::array<Interval, 3> slope;
+    StepGeometry<Interval> geometry;  ///< at the corner
+  };
+
+ private:
+  void decide(int bound, Leaf& leaf) const;
+  void split(int bound, Leaf leaf, int depth);
+  Interval value(int bound, double speed, const Leaf& leaf, const Interval& position) const;
+  StepEnclosure enclose_monotone(const Interval& speed, const Interval& position) const;
+  Control<Interval> command_at(const Interval& position) const;
+
+  CommandSegment segment_;
+  Walker walker_;
+  Interval speeds_;
+  bool monotone_ = false;
+  Interval push_box_, angle_box_;   ///< hull of the applied inputs
+  Interval delta_push_, delta_angle_;
+  StepGeometry<Interval> natural_;  ///< over the whole box
+  std::array<std::vector<Leaf>, 6> leaves_;  ///< per bound
+};
+
+/// Certified enclosure of the step over `box` (a SegmentEnclosure of the box).
+StepEnclosure enclose_step(const StepBox& box, const Walker& walker);
 
 /// True when every angle of `step_angle` lies strictly inside (0, 45 deg),
 /// where w_next and the margins are monotone in speed and push-off.
 bool monotone_angle(const Interval& step_angle);
-
-/// One (step-angle, leg-length) piece, prepared for corner enclosures: its
-/// geometry with slopes, and its geometry at the piece's centre. The engine
-/// prepares each piece once and sweeps speed and push-off over it.
-struct AnglePiece {
-  StepGeometry<DualInterval> over;  ///< over the whole piece, with slopes
-  StepGeometry<Interval> center;    ///< at the centre (thin intervals)
-  Interval angle_offset;            ///< piece step angle - centre
-  Interval leg_offset;              ///< piece leg length - centre
-  Interval step_angle;              ///< the piece itself
-  Interval leg_length;
-  bool monotone = false;            ///< monotone_angle(piece step angle)
-};
-AnglePiece prepare_piece(const Interval& step_angle, const Interval& leg_length, const Walker& walker);
-
-/// The push-off, step-angle and leg-length part of a StepBox, split into
-/// prepared pieces: the verifier prepares each measured-speed piece's
-/// controls once and encloses the steps of every true-speed cell with them.
-struct PreparedControls {
-  Interval push_off;
-  std::vector<AnglePiece> pieces;
-};
-PreparedControls prepare_controls(const Interval& push_off, const Interval& step_angle, const Interval& leg_length,
-                                  const Walker& walker, const EnclosureOptions& options = {});
-/// enclose_step with the controls prepared (the same enclosure).
-StepEnclosure enclose_step(const Interval& speed, const PreparedControls& controls, const Walker& walker,
-                           const EnclosureOptions& options = {});
-
-/// swing_down at one speed over a piece, in both forms.
-struct PieceSwing {
-  Swing<DualInterval> over;
-  Swing<Interval> center;
-  Interval flight_early;  ///< eq. 4's margin at this speed over the piece (no push-off in it)
-};
-PieceSwing swing_down(double speed, const AnglePiece& piece);
-
-/// Corner enclosure over a monotone piece for true speeds between the two
-/// speeds whose swings are given, and the push-off interval. With
-/// `next_if_fall_free_only`, the next-speed enclosure is left empty unless
-/// the whole box is proved fall-free (the engine needs no more, and saves
-/// the work).
-StepEnclosure enclose_step_corners(const PieceSwing& slow, const PieceSwing& fast, const Interval& push_off,
-                                   const AnglePiece& piece, bool next_if_fall_free_only = false);
 
 }  // namespace ipwalk

@@ -45,11 +45,11 @@ struct Disturbance {
   double speed = 0.0;       ///< dw, rad/s (sensing: measured = true + dw)
 };
 
-/// Resolution settings of the synthesis engine (YAML section `engine:`).
+/// Resolution settings of the design engine (YAML section `engine:`).
 struct EngineSettings {
-  int speed_cells = 512;       ///< measured-speed cells over [0, speed_max]
-  int push_off_steps = 64;     ///< control grid points in push-off
-  int step_angle_steps = 64;   ///< control grid points in step angle
+  int step_angle_steps = 128;  ///< commanded step angles on the engine's grid (push-offs are continuous)
+  int measured_pieces = 8;     ///< measured-speed pieces per speed error dw
+  int max_nodes = 100;         ///< most nodes of a designed table
 };
 
 /// One shipped parameter file: walker, limits, disturbances, targets.
@@ -62,6 +62,13 @@ struct Config {
   int table_points = 50;         ///< nodes of an exported controller table
   int verify_cells = 1000;       ///< true-speed cells of the certified verifier
   EngineSettings engine;
+};
+
+/// Push-off and step angle commanded by a controller.
+template <typename T>
+struct Control {
+  T push_off;    ///< kg m/s
+  T step_angle;  ///< rad
 };
 
 /// The four ways a step fails (MODEL.md §1), in the order of `Step::margins`.
@@ -178,12 +185,19 @@ T speed_after_strike(const Swing<T>& swing, const P& push_off, const StepGeometr
   return swing.speed_unpowered + push_off * geometry.push_gain;  // eq. 2
 }
 
+/// The squared speed at the next mid-stance (eq. 3 before its root): smooth
+/// everywhere, so the enclosures bound it rather than its root.
+template <typename T>
+T squared_speed_next(const T& speed_plus, const StepGeometry<T>& geometry) {
+  return speed_plus * speed_plus - geometry.drop;  // eq. 3, squared
+}
+
 /// Speed at the next mid-stance after swinging up (eq. 3); meaningless where
 /// the fall_back margin is not positive.
 template <typename T>
 T swing_up(const T& speed_plus, const StepGeometry<T>& geometry) {
   using std::sqrt;
-  return sqrt(speed_plus * speed_plus - geometry.drop);  // eq. 3
+  return sqrt(squared_speed_next(speed_plus, geometry));  // eq. 3
 }
 
 /// eq. 3 for optimisers: where the step would not reach the next mid-stance
@@ -193,7 +207,7 @@ template <typename T>
 T swing_up_or_stall(const T& speed_plus, const StepGeometry<T>& geometry) {
   using std::sqrt;
   const T floor = constant<T>(1e-12);
-  return speed_plus * speed_plus - geometry.drop > floor ? swing_up(speed_plus, geometry) : T(sqrt(floor));
+  return squared_speed_next(speed_plus, geometry) > floor ? swing_up(speed_plus, geometry) : T(sqrt(floor));
 }
 
 /// The leg must stay loaded before push-off (eq. 4).
@@ -210,6 +224,33 @@ T flight_late_margin(const T& speed_plus, const StepGeometry<T>& geometry) {
 template <typename T>
 T fall_back_margin(const T& speed_plus, const StepGeometry<T>& geometry) {
   return speed_plus - geometry.fall_back_limit;  // eq. 6, lower
+}
+
+// The step solved for the push-off. For an applied step angle in (0, 45 deg),
+// cos(2 phi) > 0 and sin(2 phi) > 0, so w_next, the fall_back margin rise and
+// the heel_strike, flight_late margins fall with the push-off: each condition
+// on a step is a threshold on the applied push-off, given here in closed form.
+// The design engine and the proved lower bound work with these thresholds.
+
+/// Eq. 3 solved for the speed after heel-strike: the w+ at which the next
+/// mid-stance speed is `speed_next` (>= 0).
+template <typename T>
+T speed_after_strike_for(const T& speed_next, const StepGeometry<T>& geometry) {
+  using std::sqrt;
+  return sqrt(speed_next * speed_next + geometry.drop);  // eq. 3 inverted
+}
+
+/// Eq. 2 solved for the push-off: the applied push-off after which the speed
+/// just after heel-strike is `speed_plus`.
+template <typename T>
+T push_off_for(const Swing<T>& swing, const T& speed_plus, const StepGeometry<T>& geometry) {
+  return (speed_plus - swing.speed_unpowered) / geometry.push_gain;  // eq. 2 inverted
+}
+
+/// Eq. 5 solved for the push-off: heel-strike pushes only below this.
+template <typename T>
+T heel_strike_push_limit(const Swing<T>& swing, const StepGeometry<T>& geometry) {
+  return swing.strike / geometry.cos_twice;  // eq. 5 at zero margin
 }
 
 /// The four signed failure margins (positive = safe), in FailureMode order,

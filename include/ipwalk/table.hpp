@@ -14,16 +14,12 @@
 
 namespace ipwalk {
 
+/// A closed interval [lo, hi] of speeds (rad/s).
+using Range = std::array<double, 2>;
+
 /// n evenly spaced values over [0, hi], the last exactly hi (table speeds,
 /// control grids).
 std::vector<double> evenly_spaced(double hi, int n);
-
-/// Push-off and step angle commanded by a controller.
-template <typename T>
-struct Control {
-  T push_off;    ///< kg m/s
-  T step_angle;  ///< rad
-};
 
 /// Hull of the interpolated controller over a measured-speed interval.
 struct ControlHull {
@@ -36,8 +32,9 @@ struct ControlHull {
 class ControllerTable {
  public:
   /// Throws InputError (naming `source`) if the columns differ in length,
-  /// have fewer than 2 rows, hold a non-finite value, or the speeds are not
-  /// strictly increasing.
+  /// have fewer than 2 rows, hold a non-finite value, the speeds are not
+  /// strictly increasing, or a difference between neighbouring values
+  /// overflows (no double-precision controller could interpolate it).
   ControllerTable(std::vector<double> speeds, std::vector<double> push_off,
                   std::vector<double> step_angle, const std::string& source = "table");
 
@@ -76,9 +73,11 @@ class ControllerTable {
     if (!(value > speeds_.front())) return {T(push_off_.front()), T(step_angle_.front())};
     if (!(value < speeds_.back())) return {T(push_off_.back()), T(step_angle_.back())};
     const std::size_t k = segment(value);
-    const T t = (measured - speeds_[k]) / (speeds_[k + 1] - speeds_[k]);
-    return {push_off_[k] + (push_off_[k + 1] - push_off_[k]) * t,
-            step_angle_[k] + (step_angle_[k + 1] - step_angle_[k]) * t};
+    // Differences in T: exact enclosures for intervals, as before for double.
+    const auto at = [](const std::vector<double>& v, std::size_t i) { return constant<T>(v[i]); };
+    const T t = (measured - at(speeds_, k)) / (at(speeds_, k + 1) - at(speeds_, k));
+    return {at(push_off_, k) + (at(push_off_, k + 1) - at(push_off_, k)) * t,
+            at(step_angle_, k) + (at(step_angle_, k + 1) - at(step_angle_, k)) * t};
   }
 
   /// Interval extension of K over measured speeds [lo, hi]: the hull of the

@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "ipwalk/closed_loop.hpp"
 #include "ipwalk/interval.hpp"
 #include "ipwalk/model.hpp"
 #include "ipwalk/table.hpp"
@@ -19,15 +20,14 @@
 namespace ipwalk {
 
 struct VerifyOptions {
-  int cells = 1000;             ///< true-speed cells of [0, speed_max]
-  double measured_piece = 0.0;  ///< widest measured-speed piece (0: dw / 4)
-  int max_pieces = 64;          ///< most pieces per table segment inside one measured window
-  int cell_bisections = 4;      ///< halvings of an undecided cell before giving up
-  EnclosureOptions enclosure;   ///< tightness of each step enclosure
-  bool search = true;           ///< search unproved cells for counterexamples (else they stay "unknown")
-  int samples = 256;            ///< random samples per unproved cell in the counterexample search
-  std::uint64_t seed = 1;       ///< counterexample search; cell i uses stream i
-  int threads = 0;              ///< 0 = all cores; the result does not depend on it
+  int cells = 1000;               ///< true-speed cells of [0, speed_max]
+  int edge_parts = 4;             ///< cells at the goal set's edges are split into this many (1: none) ...
+  int edge_rounds = 2;            ///< ... this many times, each around the refined edges
+  ClosedLoopOptions closed_loop;  ///< how the table's closed loop is enclosed
+  bool search = true;             ///< search unproved cells for counterexamples (else they stay "unknown")
+  int samples = 256;              ///< random samples per unproved cell in the counterexample search
+  std::uint64_t seed = 1;         ///< counterexample search; cell i uses stream i
+  int threads = 0;                ///< 0 = all cores; the result does not depend on it
 };
 
 enum class CellStatus { safe, fails, unknown };
@@ -48,7 +48,7 @@ struct Counterexample {
 };
 
 struct CellResult {
-  double lo = 0.0, hi = 0.0;  ///< true-speed cell [lo, hi]
+  double lo = 0.0, hi = 0.0;  ///< true-speed cell [lo, hi] (cells at the goal set's edges are finer)
   CellStatus status = CellStatus::unknown;
   /// Enclosure of every next speed of a fall-free step from the cell
   /// (lo > hi: no fall-free step).
@@ -58,8 +58,6 @@ struct CellResult {
   std::optional<int> steps_to_goal;  ///< worst-case steps into the goal set
   bool viable = false;
 };
-
-using Range = std::array<double, 2>;
 
 struct VerifyReport {
   /// True only if every cell is proved fall-free and the whole range is viable.
@@ -77,12 +75,8 @@ struct VerifyReport {
   double seconds = 0.0;
 };
 
-/// Certified analysis of one true-speed cell [lo, hi] (no search for counterexamples).
-struct CellEnclosure {
-  bool fall_free = false;
-  bool falls_somewhere = false;  ///< some sub-box falls for all its points
-  double next_lo = 0.0, next_hi = 0.0;
-};
+/// Certified analysis of one true-speed cell [lo, hi] (no search for
+/// counterexamples): ClosedLoop(config, table, options.closed_loop).enclose(lo, hi).
 CellEnclosure enclose_cell(const Config& config, const ControllerTable& table, double lo, double hi,
                            const VerifyOptions& options = {});
 

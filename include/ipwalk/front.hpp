@@ -1,0 +1,47 @@
+// The width-steps trade-off of goal sets, as the design engine sees it: for
+// each number of worst-case steps, the narrowest goal interval around a
+// target whose level sets (synthesis.hpp) reach all of [0, speed_max] within
+// that many steps. A design estimate in double precision: `design` builds the
+// table of a chosen point and certifies it with the verifier.
+#pragma once
+
+#include <optional>
+#include <vector>
+
+#include "ipwalk/synthesis.hpp"
+
+namespace ipwalk {
+
+struct FrontOptions {
+  SynthesisOptions synthesis;
+  int offsets = 10;    ///< goal positions tried per width (where the target sits in the goal)
+  int max_steps = 40;  ///< levels grown before a goal counts as "never entered"
+};
+
+/// One goal interval and the steps the design engine needs to enter it.
+struct GoalChoice {
+  Range goal;
+  int steps = 0;
+};
+
+/// What "narrowest" measures: the width b - a, or the radius max(target - a, b - target).
+enum class GoalMeasure { width, radius };
+double measure_of(const Range& goal, double target, GoalMeasure measure);
+
+/// The narrowest goal interval around `target` that some command per measured
+/// piece keeps invariant, searched over goal positions; nullopt if none.
+std::optional<Range> narrowest_invariant_goal(const WindowModel& model, double target, const FrontOptions& options = {},
+                                              GoalMeasure measure = GoalMeasure::width);
+
+/// For a goal width: the position with the fewest steps (ties: the target
+/// nearest the middle); nullopt if no position is invariant with finite steps.
+std::optional<GoalChoice> best_goal_of_width(const WindowModel& model, double target, double width,
+                                             const FrontOptions& options = {});
+
+/// The front over widths `narrowest * (1 + r)` for the given relative
+/// excesses r: per step count k, the narrowest goal found with at most k steps
+/// (the list is sorted by steps, widths strictly decreasing with steps).
+std::vector<GoalChoice> goal_front(const WindowModel& model, double target, Range narrowest,
+                                   const std::vector<double>& excesses, const FrontOptions& options = {});
+
+}  // namespace ipwalk

@@ -1,0 +1,140 @@
+// The walker seen through one measurement: which commanded controls keep a
+// window of true speeds on target. A controller that sees the measured speed
+// y knows only that the true speed lies in [y - dw, y + dw] (intersected with
+// whatever it knows already, e.g. that the speed is in the goal set); its
+// command K(y) must serve every true speed of that window at once. For a
+// commanded step angle, each condition on the step is a threshold on the
+// applied push-off (model.hpp, "the step solved for the push-off"), so the
+// commanded push-offs that serve a window form an interval, in closed form.
+//
+// Written once as templates on the scalar type: the design engine evaluates
+// them in double precision at the corners of D (a design tool; what it builds
+// is certified by the verifier), the proved lower bound of `bounds.hpp` with
+// outward-rounded intervals.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <span>
+#include <vector>
+
+#include "ipwalk/model.hpp"
+#include "ipwalk/table.hpp"
+
+namespace ipwalk {
+
+/// True speeds [speed_lo, speed_hi] whose next speeds must all lie in
+/// [next_lo, next_hi].
+template <typename T>
+struct SpeedTarget {
+  T speed_lo, speed_hi;
+  T next_lo, next_hi;
+};
+
+/// The thresholds one target sets for one applied step angle and leg length
+/// (a geometry), on the commanded push-off p, so that every applied push-off
+/// in [p - dp, p + dp] serves it: p >= reach (the slowest speed lands at or
+/// above next_lo, eqs. 2-3 inverted), p >= stall (it reaches mid-stance, eq. 6
+/// lower), p <= overshoot (the fastest lands at or below next_hi), p <= strike
+/// (eq. 5, less `heel_margin`), p <= lift (eq. 6 upper); and eq. 4's margin at
+/// the fastest speed, which no push-off changes (> 0 required). next_lo must
+/// be >= 0.
+template <typename T>
+struct TargetThresholds {
+  T reach, stall, overshoot, strike, lift, flight_early;
+};
+
+template <typename T>
+TargetThresholds<T> target_thresholds(const SpeedTarget<T>& t, const T& push_error, const T& heel_margin,
+                                      const StepGeometry<T>& geometry) {
+  const Swing<T> slow = swing_down(t.speed_lo, geometry), fast = swing_down(t.speed_hi, geometry);
+  return {push_off_for(slow, speed_after_strike_for(t.next_lo, geometry), geometry) + push_error,
+          push_off_for(slow, geometry.fall_back_limit, geometry) + push_error,                 // eq. 6, lower
+          push_off_for(fast, speed_after_strike_for(t.next_hi, geometry), geometry) - push_error,
+          heel_strike_push_limit(slow, geometry) - heel_margin - push_error,                   // eq. 5
+          push_off_for(fast, geometry.flight_limit, geometry) - push_error,                    // eq. 6, upper
+          flight_early_margin(fast, geometry)};                                                // eq. 4
+}
+
+/// For one geometry: the commanded push-offs that serve every target lie in
+/// [least, most]; eq. 4's margin at the fastest speed must be > 0. Targets
+/// must be non-empty; a next_lo below 0 counts as 0 (any speed that reaches
+/// mid-stance).
+template <typename T>
+struct PushOffWindow {
+  T least;
+  T most;
+  T flight_early;
+};
+
+template <typename T>
+PushOffWindow<T> push_off_window(std::span<const SpeedTarget<T>> targets, const T& push_error, const T& heel_margin,
+                                 const StepGeometry<T>& geometry) {
+  using std::max;
+  using std::min;
+  const T zero = constant<T>(0.0);
+  PushOffWindow<T> w{constant<T>(-std::numeric_limits<double>::infinity()),
+                     constant<T>(std::numeric_limits<double>::infinity()),
+                     constant<T>(std::numeric_limits<double>::infinity())};
+  for (SpeedTarget<T> t : targets) {
+    t.next_lo = max(t.next_lo, zero);
+    const TargetThresholds<T> x = target_thresholds(t, push_error, heel_margin, geometry);
+    w.least = max(w.least, max(x.reach, x.stall));
+    w.most = min(w.most, min(x.overshoot, min(x.strike, x.lift)));
+    w.flight_early = min(w.flight_early, x.flight_early);
+  }
+  return w;
+}
+
+/// Margins the design keeps so that what it builds can be proved.
+struct DesignMargins {
+  double heel_strike = 0.0;  ///< kg m/s kept from eq. 5's limit
+  double push_off = 0.0;     ///< kg m/s of slack a chosen push-off keeps on each side
+};
+
+/// A commanded push-off interval (empty when lo > hi).
+struct PushOffRange {
+  double lo = 1.0, hi = 0.0;
+  bool empty() const { return !(lo <= hi); }
+  double slack() const { return 0.5 * (hi - lo); }
+};
+
+/// The design engine's walker: a grid of commanded step angles, each with the
+/// geometry of the four corners of its (dphi, dl) box, evaluated in double
+/// precision. Angles whose actuation box reaches 0 or 45 deg are not offered
+/// (there the heel strike can pull, or the thresholds turn around).
+class WindowModel {
+ public:
+  WindowModel(const Config& config, int step_angle_steps, const DesignMargins& margins = {});
+
+  int angles() const { return static_cast<int>(angles_.size()); }
+  double angle(int k) const { return angles_[static_cast<std::size_t>(k)].angle; }
+  const Config& config() const { return config_; }
+  const DesignMargins& margins() const { return margins_; }
+
+  /// Commanded push-offs at grid angle k that serve every target (within
+  /// [0, push_off_max]).
+  PushOffRange push_off_range(int k, std::span<const SpeedTarget<double>> targets) const;
+  /// Least slack (kg m/s) of a commanded control over every corner and
+  /// target: min(p - least, most - p); negative where it fails, -inf where
+  /// eq. 4 fails or the angle box leaves (0, 45 deg).
+  double slack(const Control<double>& control, std::span<const SpeedTarget<double>> targets) const;
+
+ private:
+  struct Angle {
+    double angle;
+    std::array<StepGeometry<double>, 4> corners;
+  };
+  double slack_at(const std::array<StepGeometry<double>, 4>& corners, double push_off,
+                  std::span<const SpeedTarget<double>> targets) const;
+  std::array<StepGeometry<double>, 4> corners_at(double step_angle) const;
+  bool usable(double step_angle) const;
+
+  Config config_;
+  DesignMargins margins_;
+  std::vector<Angle> angles_;
+};
+
+}  // namespace ipwalk

@@ -1,0 +1,321 @@
+#include "ipwalk/bounds.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <cstdint>
+#include <unordered_map>
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <queue>
+#include <vector>
+
+#include "ipwalk/interval.hpp"
+#include "ipwalk/window.hpp"
+
+namespace ipwalk {
+namespace {
+
+using R = OutwardRounding;
+
+/// A window of true speeds that must step into a target, relaxed so that
+/// refuting it refutes every (a, b) of a box: `landing` gives the speeds and
+/// targets of the landing thresholds (its slowest speed lands at or above
+/// next_lo, its fastest at or below next_hi), `ends` the slowest and the
+/// fastest speed for the failure modes (its targets unused). The two differ
+/// where one variable is both a speed and its target: the lowest window's
+/// bottom a must land at or above a itself, the highest window's top b at or
+/// below b.
+struct Window {
+  SpeedTarget<double> landing, ends;
+};
+
+/// A window whose thresholds all use the same speeds and target.
+Window plain(double speed_lo, double speed_hi, double next_lo, double next_hi) {
+  const SpeedTarget<double> t{speed_lo, speed_hi, next_lo, next_hi};
+  return {t, t};
+}
+
+class Prover {
+ public:
+  Prover(const Config& config, const BoundOptions& options) : config_(config), options_(options) {}
+
+  /// A command at step angle `angle` serves the window at every corner of D,
+  /// in double precision: then no proof of the contrary is worth trying (this
+  /// only ever skips a proof, so it cannot make the bound unsound).
+  bool served_at(const Window& w, double angle) const {
+    const Disturbance& d = config_.disturbance;
+    double least = 0.0, most = config_.limits.push_off_max;
+    for (double sa : {-1.0, 1.0}) {
+      for (double sl : {-1.0, 1.0}) {
+        const double applied = angle + sa * d.step_angle;
+        if (!(applied > 0.0 && applied < 0.25 * M_PI)) return false;
+        const StepGeometry<double> g = step_geometry(applied, config_.walker.leg_length + sl * d.leg_length, config_.walker);
+        const TargetThresholds<double> x = target_thresholds(w.landing, d.push_off, 0.0, g);
+        const TargetThresholds<double> e = target_thresholds(w.ends, d.push_off, 0.0, g);
+        if (!(e.flight_early > 0.0)) return false;
+        least = std::max({least, x.reach, e.stall});
+        most = std::min({most, x.overshoot, e.strike, e.lift});
+      }
+    }
+    return least < most - 1e-9;
+  }
+
+  /// A grid angle outward from the last serving one that serves the window
+  /// (double precision): then the window is open.
+  bool served_nearby(const Window& w) const {
+    constexpr int kAngles = 64, kReach = 8;
+    const double step = config_.limits.step_angle_max / kAngles;
+    const int from = std::clamp(static_cast<int>(std::lround(hint_ / step)), 0, kAngles);
+    for (int i = 0; i <= 2 * kReach; ++i) {
+      const int k = from + ((i % 2 == 0) ? i / 2 : -(i + 1) / 2);
+      if (k < 0 || k > kAngles) continue;
+      if (served_at(w, step * k)) {
+        hint_ = step * k;
+        return true;
+      }
+    }
+    return false;
+  }
+
+  /// No command serves the window at every corner of D (proved).
+  bool refuted(const Window& w) const {
+    // Nearby boxes are usually served where the last open window was.
+    if (served_nearby(w)) return false;
+    const Disturbance& d = config_.disturbance;
+    // Commanded step angles still to refute: node k of the dyadic tree over
+    // [0, step_angle_max] (root 1, children 2k and 2k + 1), its depth left.
+    std::vector<std::pair<std::uint32_t, int>> open = {{1u, options_.angle_depth}};
+    while (!open.empty()) {
+      const auto [node, depth] = open.back();
+      open.pop_back();
+      const Corners& corners = corners_of(node);
+      // At or below dphi the applied angle can be 0 or less: with the
+      // push-off error at its top (> 0, or a push-off of 0) eq. 5's margin is <= 0.
+      if (corners.angle.upper() <= d.step_angle) continue;
+      // First the natural extension (cheap), then the mean-value form where
+      // that leaves the node open.
+      bool decided = false;
+      for (const bool mean_value : {false, true}) {
+        double least = 0.0, most = config_.limits.push_off_max;
+        bool fails = false;
+        for (const std::optional<Corner>& c : corners.corner) {
+          if (!c) continue;  // outside (0, 45 deg) the thresholds turn around: this corner says nothing
+          const Thresholds t = mean_value ? thresholds(w, *c, corners.angle) : natural_thresholds(w, *c);
+          fails = fails || t.flight_early.upper() <= 0.0;  // eq. 4 fails for every angle of the interval
+          least = std::max({least, t.reach.lower(), t.stall.lower()});
+          most = std::min({most, t.overshoot.upper(), t.strike.upper(), t.lift.upper()});
+        }
+        // NaN thresholds prove nothing.
+        decided = fails || (least > most && !std::isnan(least) && !std::isnan(most));
+        if (decided) break;
+      }
+      if (decided) continue;
+      if (depth <= 0) {
+        hint_ = boost::numeric::median(corners.angle);
+        return false;
+      }
+      // The half nearer to the last serving angle first: an open window is
+      // usually open there.
+      const bool upper_first = hint_ > boost::numeric::median(corners.angle);
+      open.push_back({upper_first ? 2 * node : 2 * node + 1, depth - 1});
+      open.push_back({upper_first ? 2 * node + 1 : 2 * node, depth - 1});
+    }
+    return true;
+  }
+
+  /// Some window of every interval [a, b], a in [a0, a1], b in [b0, b1], is refuted.
+  bool box_refuted(double a0, double a1, double b0, double b1) const {
+    const double dw = config_.disturbance.speed;
+    const double two_dw_lo = R::down(2.0 * dw), two_dw_hi = R::up(2.0 * dw);
+    // The lowest window [a, min(b, a + 2 dw)] and the highest [max(a, b - 2 dw), b]:
+    // the thresholds fall with the slowest speed and rise with the fastest, so
+    // the box's most favourable ends give conditions every (a, b) must meet.
+    // The lowest window's bottom a lands at or above a: its threshold rises
+    // with a, so a0 bounds it; the highest's top b at or below b: b1 bounds it.
+    const double low_top = std::min(b0, R::down(a0 + two_dw_lo)), high_bottom = std::max(a1, R::up(b1 - two_dw_lo));
+    if (refuted({{a0, low_top, a0, b1}, {a1, low_top, a0, b1}})) return true;
+    if (refuted({{high_bottom, b1, a0, b1}, {high_bottom, b0, a0, b1}})) return true;
+    // Windows [s, s + 2 dw] in between, s = a + theta (b - a - 2 dw) (rising in
+    // a and b), where every interval of the box is wider than 2 dw.
+    if (!(R::down(b0 - a1) > two_dw_hi)) return false;
+    const Interval two_dw = Interval(2.0) * Interval(dw);
+    for (int k = 1; k <= options_.middle_windows; ++k) {
+      const Interval theta = Interval(static_cast<double>(k)) / Interval(options_.middle_windows + 1.0);
+      const Interval s_lo = Interval(a0) + theta * (Interval(b0) - Interval(a0) - two_dw);
+      const Interval s_hi = Interval(a1) + theta * (Interval(b1) - Interval(a1) - two_dw);
+      if (refuted(plain(s_hi.upper(), (s_lo + two_dw).lower(), a0, b1))) return true;
+    }
+    return false;
+  }
+
+ private:
+  using AngleSlope = ceres::Jet<Interval, 1>;
+  using Thresholds = TargetThresholds<Interval>;
+
+  /// One corner of (dphi, dl) over a node's interval of commanded angles: the
+  /// geometry with its slope in the angle, and at the interval's centre.
+  struct Corner {
+    StepGeometry<AngleSlope> over;
+    StepGeometry<Interval> centre;
+    StepGeometry<Interval> natural;
+  };
+  /// A node of the step-angle tree with its four corners, shared by every
+  /// window the search tries.
+  struct Corners {
+    Interval angle;
+    std::array<std::optional<Corner>, 4> corner;
+  };
+
+  /// The thresholds of a window over a node's angles: the mean-value form
+  /// (the centre's value plus the slope times the offset), intersected with
+  /// the natural extension.
+  Thresholds thresholds(const Window& w, const Corner& c, const Interval& angle) const {
+    const Interval offset = angle - Interval(boost::numeric::median(angle));
+    const auto tight = [&](const Interval& centre, const AngleSlope& x) {
+      const Interval mean_value = centre + x.v[0] * offset;
+      if (!std::isfinite(mean_value.lower()) || !std::isfinite(mean_value.upper())) return x.a;
+      if (!boost::numeric::overlap(mean_value, x.a)) return x.a;  // cannot happen for sound bounds
+      return boost::numeric::intersect(mean_value, x.a);
+    };
+    const auto evaluate = [&](const SpeedTarget<double>& t) {
+      const SpeedTarget<Interval> i = interval_target(t);
+      const Thresholds at_centre = target_thresholds(i, Interval(config_.disturbance.push_off), Interval(0.0), c.centre);
+      const TargetThresholds<AngleSlope> over =
+          target_thresholds(SpeedTarget<AngleSlope>{AngleSlope(i.speed_lo), AngleSlope(i.speed_hi), AngleSlope(i.next_lo),
+                                                    AngleSlope(i.next_hi)},
+                            AngleSlope(Interval(config_.disturbance.push_off)), AngleSlope(Interval(0.0)), c.over);
+      return Thresholds{tight(at_centre.reach, over.reach),         tight(at_centre.stall, over.stall),
+                        tight(at_centre.overshoot, over.overshoot), tight(at_centre.strike, over.strike),
+                        tight(at_centre.lift, over.lift),           tight(at_centre.flight_early, over.flight_early)};
+    };
+    return combine(evaluate(w.landing), evaluate(w.ends));
+  }
+
+  /// The thresholds over a node's angles by the natural extension.
+  Thresholds natural_thresholds(const Window& w, const Corner& c) const {
+    const Interval push_error(config_.disturbance.push_off), no_margin(0.0);
+    return combine(target_thresholds(interval_target(w.landing), push_error, no_margin, c.natural),
+                   target_thresholds(interval_target(w.ends), push_error, no_margin, c.natural));
+  }
+
+  static SpeedTarget<Interval> interval_target(const SpeedTarget<double>& t) {
+    return {Interval(t.speed_lo), Interval(t.speed_hi), Interval(std::max(0.0, t.next_lo)), Interval(t.next_hi)};
+  }
+  /// The landing thresholds of one, the failure modes of the other.
+  static Thresholds combine(const Thresholds& landing, const Thresholds& ends) {
+    return {landing.reach, ends.stall, landing.overshoot, ends.strike, ends.lift, ends.flight_early};
+  }
+
+  const Corners& corners_of(std::uint32_t node) const {
+    auto [it, fresh] = corners_.try_emplace(node);
+    if (fresh) {
+      Corners& c = it->second;
+      // The node's interval: bisect from the root along the node's bits.
+      c.angle = Interval(0.0, config_.limits.step_angle_max);
+      for (int bit = std::bit_width(node) - 2; bit >= 0; --bit) {
+        const auto [lo, hi] = boost::numeric::bisect(c.angle);
+        c.angle = (node >> bit & 1u) ? hi : lo;
+      }
+      const Disturbance& d = config_.disturbance;
+      const double quarter_pi = boost::numeric::interval_lib::pi_half<Interval>().lower() * 0.5;
+      const Interval centre(boost::numeric::median(c.angle));
+      int k = 0;
+      for (double sa : {-1.0, 1.0}) {
+        for (double sl : {-1.0, 1.0}) {
+          const Interval applied = c.angle + Interval(sa * d.step_angle);
+          const Interval leg = Interval(config_.walker.leg_length) + Interval(sl * d.leg_length);
+          if (applied.lower() > 0.0 && applied.upper() < quarter_pi) {
+            c.corner[static_cast<std::size_t>(k)] =
+                Corner{step_geometry(AngleSlope(applied, 0), AngleSlope(leg), config_.walker),
+                       step_geometry(centre + Interval(sa * d.step_angle), leg, config_.walker),
+                       step_geometry(applied, leg, config_.walker)};
+          }
+          ++k;
+        }
+      }
+    }
+    return it->second;
+  }
+
+  const Config& config_;
+  const BoundOptions& options_;
+  mutable std::unordered_map<std::uint32_t, Corners> corners_;
+  mutable double hint_ = 0.0;  ///< a step angle that served a recent window (one prover per search, one thread)
+};
+
+struct Box {
+  double a0, a1, b0, b1;
+  double key;
+  bool operator>(const Box& o) const { return key > o.key; }
+};
+
+/// Branch and bound over boxes of (a, b), a <= target <= b, in order of the
+/// least objective a box holds: the first box too small to split that is not
+/// refuted has the least objective of everything not refuted.
+std::optional<GoalBound> bound(const Config& config, double target, const BoundOptions& options,
+                               const std::function<double(const Box&)>& least_objective) {
+  const auto start = std::chrono::steady_clock::now();
+  if (!(target >= 0.0 && target <= config.limits.speed_max)) {
+    throw InputError("limits: target " + std::to_string(target) + " is outside [0, speed_max = " +
+                     std::to_string(config.limits.speed_max) + "]");
+  }
+  if (!(options.tolerance > 0.0)) throw InputError("limits: the tolerance must be positive");
+  const Prover prover(config, options);
+  const double span = config.limits.speed_max;  // no goal set of interest is wider
+  std::priority_queue<Box, std::vector<Box>, std::greater<Box>> open;
+  Box whole{std::max(0.0, target - span), target, target, target + span, 0.0};
+  whole.key = least_objective(whole);
+  open.push(whole);
+  GoalBound out;
+  while (!open.empty()) {
+    const Box b = open.top();
+    open.pop();
+    if (++out.boxes > options.max_boxes) return std::nullopt;
+    if (prover.box_refuted(b.a0, b.a1, b.b0, b.b1)) continue;
+    const bool small = b.a1 - b.a0 <= options.tolerance && b.b1 - b.b0 <= options.tolerance;
+    if (small) {
+      out.bound = std::max(0.0, b.key);
+      out.witness = {b.a0, b.b1};
+      out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      return out;
+    }
+    Box x = b, y = b;
+    if (b.a1 - b.a0 >= b.b1 - b.b0) {
+      const double mid = 0.5 * (b.a0 + b.a1);
+      x.a1 = mid;
+      y.a0 = mid;
+    } else {
+      const double mid = 0.5 * (b.b0 + b.b1);
+      x.b1 = mid;
+      y.b0 = mid;
+    }
+    x.key = least_objective(x);
+    y.key = least_objective(y);
+    open.push(x);
+    open.push(y);
+  }
+  // Everything refuted: no invariant interval of width (or radius) below the
+  // whole search region; the bound is its edge.
+  out.bound = span;
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return out;
+}
+
+}  // namespace
+
+std::optional<GoalBound> width_lower_bound(const Config& config, double target, const BoundOptions& options) {
+  return bound(config, target, options, [](const Box& b) { return R::down(b.b0 - b.a1); });
+}
+
+std::optional<GoalBound> radius_lower_bound(const Config& config, double target, const BoundOptions& options) {
+  return bound(config, target, options,
+               [&](const Box& b) { return std::max({R::down(target - b.a1), R::down(b.b0 - target), 0.0}); });
+}
+
+bool window_refuted(const Config& config, double speed_lo, double speed_hi, double next_lo, double next_hi,
+                    const BoundOptions& options) {
+  return Prover(config, options).refuted(plain(speed_lo, speed_hi, next_lo, next_hi));
+}
+
+}  // namespace ipwalk

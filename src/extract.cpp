@@ -1,0 +1,219 @@
+#include "ipwalk/extract.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace ipwalk {
+namespace {
+
+/// The commands of one run of pieces: a grid angle and the push-offs that
+/// serve every piece of the run.
+struct Run {
+  int first = 0, end = 0;  ///< pieces [first, end)
+  int angle = 0;
+  PushOffRange push_off;
+  Control<double> control(const WindowModel& m) const {
+    return {0.5 * (push_off.lo + push_off.hi), m.angle(angle)};
+  }
+};
+
+class Extractor {
+ public:
+  Extractor(const Synthesis& s, const LevelSets& levels) : s_(s), levels_(levels), m_(s.model()) {
+    const std::size_t n = s.pieces().size();
+    targets_.resize(n);
+    for (std::size_t j = 0; j < n; ++j) targets_[j] = s.targets(j, levels);
+    ranges_.assign(n * static_cast<std::size_t>(m_.angles()), std::nullopt);
+  }
+
+  /// Push-offs at angle k serving piece j, narrowed by the design's slack.
+  const PushOffRange& range(std::size_t j, int k) {
+    auto& r = ranges_[j * static_cast<std::size_t>(m_.angles()) + static_cast<std::size_t>(k)];
+    if (!r) {
+      PushOffRange x = m_.push_off_range(k, targets_[j]);
+      x.lo += m_.margins().push_off;
+      x.hi -= m_.margins().push_off;
+      r = x;
+    }
+    return *r;
+  }
+
+  /// The longest run from piece `first` at each angle, longest first; no
+  /// run reaches past `stop`.
+  std::vector<Run> runs_from(int first, int stop) {
+    std::vector<Run> out;
+    for (int k = 0; k < m_.angles(); ++k) {
+      Run r{first, first, k, PushOffRange{-std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()}};
+      for (int j = first; j < stop; ++j) {
+        const PushOffRange& x = range(static_cast<std::size_t>(j), k);
+        const PushOffRange both{std::max(r.push_off.lo, x.lo), std::min(r.push_off.hi, x.hi)};
+        if (both.empty()) break;
+        r.push_off = both;
+        r.end = j + 1;
+      }
+      if (r.end > first) out.push_back(r);
+    }
+    std::stable_sort(out.begin(), out.end(), [](const Run& a, const Run& b) {
+      return a.end != b.end ? a.end > b.end : a.push_off.slack() > b.push_off.slack();
+    });
+    return out;
+  }
+
+  /// A single piece no command serves: the angle whose push-off window is
+  /// the least empty, so the verifier sees the closest thing.
+  Run fallback(int j) {
+    Run best{j, j + 1, 0, {}};
+    double width = -std::numeric_limits<double>::infinity();
+    for (int k = 0; k < m_.angles(); ++k) {
+      PushOffRange x = m_.push_off_range(k, targets_[static_cast<std::size_t>(j)]);
+      if (x.empty()) continue;
+      if (x.hi - x.lo > width) {
+        width = x.hi - x.lo;
+        best.angle = k;
+        best.push_off = x;
+      }
+    }
+    if (!(width > -std::numeric_limits<double>::infinity())) best.push_off = {0.0, 0.0};
+    return best;
+  }
+
+  /// Whether every blend of two commands serves a measurement at y.
+  bool blend_serves(double y_lo, double y_hi, const Control<double>& a, const Control<double>& b) const {
+    const auto t = s_.targets(DesignPiece{y_lo, y_hi}, levels_);
+    for (double f : {0.0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875, 1.0}) {
+      const Control<double> u{a.push_off + f * (b.push_off - a.push_off), a.step_angle + f * (b.step_angle - a.step_angle)};
+      if (!(m_.slack(u, t) >= 0.0)) return false;
+    }
+    return true;
+  }
+
+  /// Whether the table's linear blend between nodes i and k serves every
+  /// measurement in between (checked at points no farther apart than half a piece).
+  bool segment_serves(const std::vector<double>& y, const std::vector<Control<double>>& u, std::size_t i,
+                      std::size_t k) const {
+    const double width = s_.pieces().front().hi - s_.pieces().front().lo;
+    const double span = y[k] - y[i];
+    const int samples = std::max(2, static_cast<int>(std::ceil(2.0 * span / width)) + 1);
+    for (int q = 0; q < samples; ++q) {
+      const double f = static_cast<double>(q) / (samples - 1);
+      const double at = y[i] + f * span;
+      const Control<double> c{u[i].push_off + f * (u[k].push_off - u[i].push_off),
+                              u[i].step_angle + f * (u[k].step_angle - u[i].step_angle)};
+      if (!(m_.slack(c, s_.targets(DesignPiece{at, at}, levels_)) >= 0.0)) return false;
+    }
+    return true;
+  }
+
+ private:
+  const Synthesis& s_;
+  const LevelSets& levels_;
+  const WindowModel& m_;
+  std::vector<std::vector<SpeedTarget<double>>> targets_;
+  std::vector<std::optional<PushOffRange>> ranges_;
+};
+
+}  // namespace
+
+std::optional<ExtractedTable> extract_table(const Synthesis& synthesis, const LevelSets& levels,
+                                            const ExtractOptions& options) {
+  const WindowModel& model = synthesis.model();
+  const auto& pieces = synthesis.pieces();
+  const int n = static_cast<int>(pieces.size());
+  const double blend = options.blend_width > 0.0 ? options.blend_width : 0.25 * (pieces.front().hi - pieces.front().lo);
+  Extractor x(synthesis, levels);
+  ExtractedTable out{ControllerTable({0.0, 1.0}, {0.0, 0.0}, {0.0, 0.0}), 0, 0, 0};
+
+  // Pieces held at an end of their push-offs: -1 the low end, +1 the high end.
+  std::vector<int> held(pieces.size(), 0);
+  if (options.attain_from) {
+    const double dw = model.config().disturbance.speed, piece = pieces.front().hi - pieces.front().lo;
+    const SynthesisOptions& so = synthesis.options();
+    const Range& goal = synthesis.goal();
+    const auto hold = [&](double measured, int end) {
+      for (std::size_t j = 0; j < pieces.size(); ++j) {
+        if (pieces[j].lo <= measured && measured < pieces[j].hi && held[j] == 0) held[j] = end;
+      }
+    };
+    const double floor = goal[0] + so.ring_margin + so.entry_inset[0] + 2 * piece;
+    const double ceiling = goal[1] - so.ring_margin - so.entry_inset[1] - 2 * piece;
+    hold(*options.attain_from + dw, -1);  // its window starts at the target
+    hold(*options.attain_from - dw, +1);  // ... ends at it
+    if (floor + 2 * dw <= goal[1]) hold(floor + dw, -1);
+    if (ceiling - 2 * dw >= goal[0]) hold(ceiling - dw, +1);
+  }
+  const auto next_held = [&](int from) {
+    int j = from;
+    while (j < n && held[static_cast<std::size_t>(j)] == 0) ++j;
+    return j;
+  };
+
+  // Greedy longest runs; at each change, the longest run whose blend with the
+  // previous command serves the measurements around the change.
+  std::vector<Run> runs;
+  for (int first = 0; first < n;) {
+    const int hold = held[static_cast<std::size_t>(first)];
+    std::vector<Run> candidates = x.runs_from(first, hold != 0 ? first + 1 : next_held(first));
+    if (hold != 0) {
+      // One piece, its command at the end of its push-offs.
+      for (Run& r : candidates) r.push_off.lo = r.push_off.hi = hold < 0 ? r.push_off.lo : r.push_off.hi;
+    }
+    Run chosen = candidates.empty() ? x.fallback(first) : candidates.front();
+    if (candidates.empty()) ++out.unserved;
+    if (!runs.empty() && !candidates.empty()) {
+      const double at = pieces[static_cast<std::size_t>(first)].lo;
+      const Control<double> previous = runs.back().control(model);
+      const auto serves = std::find_if(candidates.begin(), candidates.end(), [&](const Run& r) {
+        return x.blend_serves(at - 0.5 * blend, at + 0.5 * blend, previous, r.control(model));
+      });
+      if (serves != candidates.end()) chosen = *serves;
+      else ++out.rough_blends;
+    }
+    runs.push_back(chosen);
+    first = chosen.end;
+  }
+  out.runs = static_cast<int>(runs.size());
+
+  // Nodes: each run's command at both of its ends, the change between runs
+  // over `blend` around the pieces' common edge.
+  std::vector<double> y;
+  std::vector<Control<double>> u;
+  std::vector<char> kept;  // nodes of held pieces stay
+  const double smax = model.config().limits.speed_max;
+  for (std::size_t r = 0; r < runs.size(); ++r) {
+    const Control<double> c = runs[r].control(model);
+    const double start = r == 0 ? 0.0 : pieces[static_cast<std::size_t>(runs[r].first)].lo + 0.5 * blend;
+    const double end = r + 1 == runs.size() ? smax : pieces[static_cast<std::size_t>(runs[r].end)].lo - 0.5 * blend;
+    const char keep = held[static_cast<std::size_t>(runs[r].first)] != 0;
+    y.push_back(start);
+    u.push_back(c);
+    kept.push_back(keep);
+    if (end > start) {
+      y.push_back(end);
+      u.push_back(c);
+      kept.push_back(keep);
+    }
+  }
+  // Remove nodes whose neighbours' blend serves every measurement between them.
+  for (bool removed = true; removed;) {
+    removed = false;
+    for (std::size_t i = 1; i + 1 < y.size(); ++i) {
+      if (!kept[i] && x.segment_serves(y, u, i - 1, i + 1)) {
+        y.erase(y.begin() + static_cast<std::ptrdiff_t>(i));
+        u.erase(u.begin() + static_cast<std::ptrdiff_t>(i));
+        kept.erase(kept.begin() + static_cast<std::ptrdiff_t>(i));
+        removed = true;
+      }
+    }
+  }
+  if (static_cast<int>(y.size()) > options.max_nodes) return std::nullopt;
+  std::vector<double> p, phi;
+  for (const Control<double>& c : u) {
+    p.push_back(std::clamp(c.push_off, 0.0, model.config().limits.push_off_max));
+    phi.push_back(std::clamp(c.step_angle, 0.0, model.config().limits.step_angle_max));
+  }
+  out.table = ControllerTable(y, p, phi, "extracted table");
+  return out;
+}
+
+}  // namespace ipwalk

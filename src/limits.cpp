@@ -1,0 +1,134 @@
+#include "ipwalk/limits.hpp"
+
+#include <chrono>
+
+#include "ipwalk/detail/parallel.hpp"
+#include "ipwalk/io.hpp"
+
+namespace ipwalk {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+/// The certified controller of least `measure` the fine design engine finds:
+/// its narrowest invariant goal, widened by each excess in turn until a
+/// table certifies.
+std::optional<DesignedController> certified_narrowest(const Config& config, double target, GoalMeasure measure,
+                                                      const LimitsOptions& options, const VerifyOptions& verify) {
+  const EngineResolution resolution = fine_resolution(config);
+  const WindowModel model = design_model(config, resolution);
+  FrontOptions fo = design_front_options(config, resolution, verify);
+  fo.max_steps = 60;
+  // Steps are not the point here: a ring margin just above the verifier's
+  // refined cells at the goal's edges lets narrower goals be entered at all.
+  fo.synthesis.ring_margin *= 0.25;
+  const std::optional<Range> narrowest = narrowest_invariant_goal(model, target, fo, measure);
+  if (!narrowest) return std::nullopt;
+  VerifyOptions quick = verify;
+  quick.search = false;
+  const double size = measure_of(*narrowest, target, measure);
+  for (double excess : options.excesses) {
+    // Widen where the goal has room: its top for the width, both ends for the radius.
+    const double e = excess * size;
+    const Range goal = measure == GoalMeasure::width
+                           ? Range{(*narrowest)[0], std::min(config.limits.speed_max, (*narrowest)[1] + e)}
+                           : Range{std::max(0.0, (*narrowest)[0] - e), std::min(config.limits.speed_max, (*narrowest)[1] + e)};
+    DesignedController c = certify_goal(config, model, fo, target, goal, false, config.engine.max_nodes, quick);
+    if (c.table && c.certificate.certified && c.certificate.goal_set) {
+      c.narrowest = narrowest;
+      return c;
+    }
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::optional<double> TargetLimits::width_upper() const {
+  if (!narrowest || !narrowest->certificate.goal_set) return std::nullopt;
+  return measure_of(*narrowest->certificate.goal_set, target, GoalMeasure::width);
+}
+
+std::optional<double> TargetLimits::radius_upper() const {
+  std::optional<double> best;
+  for (const auto* c : {&narrowest, &centred}) {
+    if (!*c || !(*c)->certificate.goal_set) continue;
+    const double r = measure_of(*(*c)->certificate.goal_set, target, GoalMeasure::radius);
+    if (!best || r < *best) best = r;
+  }
+  return best;
+}
+
+LimitsReport limits(const Config& config, const std::vector<double>& targets_in, const LimitsOptions& options) {
+  const auto start = Clock::now();
+  const std::vector<double> targets = checked_targets(config, targets_in, "limits");
+  VerifyOptions verify = options.verify;
+  if (verify.cells <= 0) verify.cells = config.verify_cells;
+  verify.threads = 1;
+  LimitsReport report;
+  report.targets.resize(targets.size());
+  // Four independent jobs per target, one thread each: the two proofs and the
+  // two certified controllers.
+  std::vector<Clock::duration> spent(4 * targets.size());
+  detail::parallel_for(4 * targets.size(), options.threads, [&](std::size_t job) {
+    const auto job_start = Clock::now();
+    TargetLimits& t = report.targets[job / 4];
+    const double target = targets[job / 4];
+    switch (job % 4) {
+      case 0: t.width_bound = width_lower_bound(config, target, options.bound); break;
+      case 1: t.radius_bound = radius_lower_bound(config, target, options.bound); break;
+      case 2: t.narrowest = certified_narrowest(config, target, GoalMeasure::width, options, verify); break;
+      default: t.centred = certified_narrowest(config, target, GoalMeasure::radius, options, verify); break;
+    }
+    spent[job] = Clock::now() - job_start;
+  });
+  for (std::size_t k = 0; k < targets.size(); ++k) {
+    report.targets[k].target = targets[k];
+    Clock::duration total{};
+    for (int j = 0; j < 4; ++j) total += spent[4 * k + static_cast<std::size_t>(j)];
+    report.targets[k].seconds = std::chrono::duration<double>(total).count();
+  }
+  report.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  return report;
+}
+
+nlohmann::json to_json(const LimitsReport& report) {
+  nlohmann::json targets = nlohmann::json::array();
+  const auto number = [](const std::optional<double>& x) { return x ? nlohmann::json(*x) : nlohmann::json(); };
+  for (const TargetLimits& t : report.targets) {
+    const auto bound = [](const std::optional<GoalBound>& b) { return b ? std::optional<double>(b->bound) : std::nullopt; };
+    const std::optional<double> wl = bound(t.width_bound), wu = t.width_upper();
+    const std::optional<double> rl = bound(t.radius_bound), ru = t.radius_upper();
+    const auto controller = [](const std::optional<DesignedController>& c) {
+      if (!c || !c->table) return nlohmann::json();
+      return nlohmann::json{{"goal_set", c->certificate.goal_set ? nlohmann::json(*c->certificate.goal_set) : nlohmann::json()},
+                            {"max_steps_to_goal", c->certificate.max_steps_to_goal ? nlohmann::json(*c->certificate.max_steps_to_goal)
+                                                                                   : nlohmann::json()},
+                            {"certified", c->certificate.certified},
+                            {"table", table_to_json(*c->table)}};
+    };
+    targets.push_back({{"target", t.target},
+                       {"width_lower_bound", number(wl)},
+                       {"width_upper_bound", number(wu)},
+                       {"width_ratio", wl && wu && *wl > 0.0 ? nlohmann::json(*wu / *wl) : nlohmann::json()},
+                       {"radius_lower_bound", number(rl)},
+                       {"radius_upper_bound", number(ru)},
+                       {"radius_ratio", rl && ru && *rl > 0.0 ? nlohmann::json(*ru / *rl) : nlohmann::json()},
+                       {"goal_set_upper_bound", t.narrowest && t.narrowest->certificate.goal_set
+                                                    ? nlohmann::json(*t.narrowest->certificate.goal_set)
+                                                    : nlohmann::json()},
+                       {"narrowest_controller", controller(t.narrowest)},
+                       {"centred_controller", controller(t.centred)},
+                       {"seconds", t.seconds}});
+  }
+  return {{"targets", targets},
+          {"seconds", report.seconds},
+          {"assumptions",
+           "lower bounds: the step map and failure modes of MODEL.md; errors anywhere in the closed box D at every "
+           "step (only its corners in dl and dphi and the ends of dp are used); commands in [0, push_off_max] x [0, "
+           "step_angle_max], any function of the measured speed; a goal set is an interval of true speeds holding "
+           "the target that is robustly invariant. Upper bounds: goal sets the verifier certifies for controllers "
+           "ipwalk builds."}};
+}
+
+}  // namespace ipwalk

@@ -1,0 +1,58 @@
+#include "ipwalk/window.hpp"
+
+#include <limits>
+
+#include "ipwalk/interval.hpp"
+
+namespace ipwalk {
+
+WindowModel::WindowModel(const Config& config, int step_angle_steps, const DesignMargins& margins)
+    : config_(config), margins_(margins) {
+  for (double phi : evenly_spaced(config.limits.step_angle_max, step_angle_steps)) {
+    if (usable(phi)) angles_.push_back({phi, corners_at(phi)});
+  }
+}
+
+bool WindowModel::usable(double step_angle) const {
+  const double dphi = config_.disturbance.step_angle;
+  return step_angle - dphi > 0.0 && step_angle + dphi < 0.25 * M_PI && step_angle <= config_.limits.step_angle_max;
+}
+
+std::array<StepGeometry<double>, 4> WindowModel::corners_at(double step_angle) const {
+  const Disturbance& d = config_.disturbance;
+  const double leg = config_.walker.leg_length;
+  return {step_geometry(step_angle - d.step_angle, leg - d.leg_length, config_.walker),
+          step_geometry(step_angle - d.step_angle, leg + d.leg_length, config_.walker),
+          step_geometry(step_angle + d.step_angle, leg - d.leg_length, config_.walker),
+          step_geometry(step_angle + d.step_angle, leg + d.leg_length, config_.walker)};
+}
+
+PushOffRange WindowModel::push_off_range(int k, std::span<const SpeedTarget<double>> targets) const {
+  PushOffRange r{0.0, config_.limits.push_off_max};
+  for (const StepGeometry<double>& g : angles_[static_cast<std::size_t>(k)].corners) {
+    const PushOffWindow<double> w = push_off_window(targets, config_.disturbance.push_off, margins_.heel_strike, g);
+    if (!(w.flight_early > 0.0)) return PushOffRange{};
+    r.lo = std::max(r.lo, w.least);
+    r.hi = std::min(r.hi, w.most);
+    if (r.empty()) return PushOffRange{};
+  }
+  return r;
+}
+
+double WindowModel::slack_at(const std::array<StepGeometry<double>, 4>& corners, double push_off,
+                             std::span<const SpeedTarget<double>> targets) const {
+  double slack = std::min(push_off, config_.limits.push_off_max - push_off);
+  for (const StepGeometry<double>& g : corners) {
+    const PushOffWindow<double> w = push_off_window(targets, config_.disturbance.push_off, margins_.heel_strike, g);
+    if (!(w.flight_early > 0.0)) return -std::numeric_limits<double>::infinity();
+    slack = std::min({slack, push_off - w.least, w.most - push_off});
+  }
+  return std::isnan(slack) ? -std::numeric_limits<double>::infinity() : slack;
+}
+
+double WindowModel::slack(const Control<double>& control, std::span<const SpeedTarget<double>> targets) const {
+  if (!usable(control.step_angle)) return -std::numeric_limits<double>::infinity();
+  return slack_at(corners_at(control.step_angle), control.push_off, targets);
+}
+
+}  // namespace ipwalk

@@ -1,0 +1,93 @@
+#include "ipwalk/window.hpp"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "fixtures.hpp"
+#include "ipwalk/interval.hpp"
+
+namespace ipwalk {
+namespace {
+
+// Each threshold is the push-off at which its condition holds with equality:
+// replay the step there (no push-off error) and read the condition off it.
+TEST(Thresholds, AreTheStepSolvedForThePushOff) {
+  const Walker walker;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> angle(0.05, 0.5), leg(0.9, 1.02), speed(0.0, 2.2), next(0.2, 2.0);
+  for (int i = 0; i < 2000; ++i) {
+    const StepGeometry<double> g = step_geometry(angle(rng), leg(rng), walker);
+    const double w = speed(rng);
+    const SpeedTarget<double> t{w, w, next(rng), next(rng) + 0.3};
+    const TargetThresholds<double> x = target_thresholds(t, 0.0, 0.0, g);
+    const Swing<double> swing = swing_down(w, g);
+    const auto at = [&](double p) { return step(w, p, g); };
+    EXPECT_NEAR(at(x.reach).speed_next, t.next_lo, 1e-9);
+    EXPECT_NEAR(at(x.overshoot).speed_next, t.next_hi, 1e-9);
+    EXPECT_NEAR(at(x.stall).margins[static_cast<int>(FailureMode::fall_back)], 0.0, 1e-9);
+    EXPECT_NEAR(heel_strike_margin(swing, x.strike, g), 0.0, 1e-9);
+    EXPECT_NEAR(at(x.lift).margins[static_cast<int>(FailureMode::flight_late)], 0.0, 1e-9);
+    EXPECT_DOUBLE_EQ(x.flight_early, flight_early_margin(swing, g));
+  }
+}
+
+// What the window model offers serves the window: every command inside its
+// push-off range, at every corner of D and every speed of the window, steps
+// fall-free onto the target; just outside the range some corner does not.
+TEST(WindowModel, PushOffRangeServesEveryCornerOfTheWindow) {
+  const Config c = testing::paper_config();
+  const WindowModel model(c, 64);
+  const Disturbance& d = c.disturbance;
+  const std::array<SpeedTarget<double>, 1> target = {SpeedTarget<double>{0.9, 0.9 + 2 * d.speed, 1.0, 1.5}};
+  int served = 0;
+  for (int k = 0; k < model.angles(); ++k) {
+    const PushOffRange r = model.push_off_range(k, target);
+    if (r.empty()) continue;
+    ++served;
+    const auto lands = [&](double p) {
+      for (double w : {target[0].speed_lo, 0.5 * (target[0].speed_lo + target[0].speed_hi), target[0].speed_hi})
+        for (double sp : {-1.0, 1.0})
+          for (double sa : {-1.0, 1.0})
+            for (double sl : {-1.0, 1.0}) {
+              const Step<double> s = step(w, p + sp * d.push_off, model.angle(k) + sa * d.step_angle,
+                                          c.walker.leg_length + sl * d.leg_length, c.walker);
+              if (first_failure(s) || s.speed_next < target[0].next_lo - 1e-9 || s.speed_next > target[0].next_hi + 1e-9)
+                return false;
+            }
+      return true;
+    };
+    // Inside the range (at its ends a strict margin is exactly 0).
+    for (double f : {0.001, 0.25, 0.5, 0.75, 0.999}) EXPECT_TRUE(lands(r.lo + f * (r.hi - r.lo))) << "angle " << k;
+    if (r.lo > 1e-6) EXPECT_FALSE(lands(r.lo - 1e-3)) << "angle " << k;
+    if (r.hi < c.limits.push_off_max - 1e-6) EXPECT_FALSE(lands(r.hi + 1e-3)) << "angle " << k;
+    // The slack of a command is its distance to the nearer end.
+    EXPECT_NEAR(model.slack({0.5 * (r.lo + r.hi), model.angle(k)}, target), r.slack(), 1e-9);
+  }
+  EXPECT_GT(served, 5);
+  EXPECT_TRUE(std::isinf(model.slack({5.0, 0.0}, target)));  // an angle box reaching 0 is not offered
+}
+
+// The interval evaluation of the thresholds encloses the double one (the
+// proved bound and the design engine compute the same thing).
+TEST(Thresholds, IntervalEvaluationEnclosesDouble) {
+  const Walker walker;
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> angle(0.05, 0.5), speed(0.0, 2.2), next(0.2, 2.0);
+  for (int i = 0; i < 2000; ++i) {
+    const double a = angle(rng), w0 = speed(rng), w1 = w0 + 0.1, lo = next(rng), hi = lo + 0.4;
+    const StepGeometry<double> g = step_geometry(a, walker.leg_length, walker);
+    const StepGeometry<Interval> gi = step_geometry(Interval(a), Interval(walker.leg_length), walker);
+    const std::array<SpeedTarget<double>, 1> t = {SpeedTarget<double>{w0, w1, lo, hi}};
+    const std::array<SpeedTarget<Interval>, 1> ti = {
+        SpeedTarget<Interval>{Interval(w0), Interval(w1), Interval(lo), Interval(hi)}};
+    const PushOffWindow<double> x = push_off_window<double>(t, 0.6, 0.0, g);
+    const PushOffWindow<Interval> xi = push_off_window<Interval>(ti, Interval(0.6), Interval(0.0), gi);
+    EXPECT_TRUE(boost::numeric::in(x.least, xi.least));
+    EXPECT_TRUE(boost::numeric::in(x.most, xi.most));
+    EXPECT_TRUE(boost::numeric::in(x.flight_early, xi.flight_early));
+  }
+}
+
+}  // namespace
+}  // namespace ipwalk
