@@ -97,6 +97,54 @@ TEST(Cli, VerifyTakesTheTargetADesignJsonCarries) {
   EXPECT_NE(r.output.find("--target is required"), std::string::npos) << r.output;
 }
 
+TEST(Cli, DesignWritesCertifiedTablesTheFrontAndTheBound) {
+  const auto dir = std::filesystem::temp_directory_path() / ("ipwalk-cli-design-" + std::to_string(::getpid()));
+  const CommandResult r = run("design " + src("grids/ranger-code.yaml") + " --target 1.2786711852544423 --out " +
+                              dir.string());
+  EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("| ranger-code-w1.279 | 1.279 | yes |"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("front (design engine"), std::string::npos) << r.output;
+  std::ifstream in(dir / "report.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  const nlohmann::json& c = j["controllers"][0];
+  EXPECT_EQ(c["certified"], true);
+  EXPECT_LE(c["max_steps_to_goal"].get<int>(), 3);
+  for (const char* key : {"front", "width_lower_bound", "width_ratio", "goal_set", "width"}) EXPECT_TRUE(c.contains(key)) << key;
+  EXPECT_GT(c["width_ratio"].get<double>(), 1.0);
+  for (const nlohmann::json& p : c["front"])
+    for (const char* key : {"max_steps", "goal_set", "width"}) EXPECT_TRUE(p.contains(key)) << key;
+  // The exported file verifies on its own.
+  const CommandResult again = run("verify " + src("grids/ranger-code.yaml") + " " + (dir / "ranger-code-w1.279.json").string());
+  EXPECT_EQ(again.code, 0) << again.output;
+  EXPECT_NE(again.output.find("CERTIFIED"), std::string::npos) << again.output;
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Cli, DesignMaxStepsTakesACountOrNone) {
+  const auto dir = std::filesystem::temp_directory_path() / ("ipwalk-cli-none-" + std::to_string(::getpid()));
+  CommandResult r = run("design " + src("grids/ranger-code.yaml") + " --target 1.2786711852544423 --max-steps none --out " +
+                        dir.string());
+  EXPECT_EQ(r.code, 0) << r.output;
+  r = run("design " + src("grids/ranger-code.yaml") + " --max-steps three --out " + dir.string());
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("--max-steps"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("three"), std::string::npos) << r.output;
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Cli, LimitsBracketsTheGoalWidthAndWritesJson) {
+  const std::string json = temp("limits.json", "");
+  const CommandResult r = run("limits " + src("grids/ranger-code.yaml") + " --target 1.9180067778816634 --json " + json);
+  EXPECT_EQ(r.code, 0) << r.output;
+  std::ifstream in(json);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  const nlohmann::json& t = j["targets"][0];
+  EXPECT_LE(t["width_lower_bound"].get<double>(), t["width_upper_bound"].get<double>());
+  EXPECT_LE(t["radius_lower_bound"].get<double>(), t["radius_upper_bound"].get<double>());
+  EXPECT_LE(t["width_upper_bound"].get<double>() / t["width_lower_bound"].get<double>(), 1.10);
+  EXPECT_EQ(t["goal_set_upper_bound"].size(), 2u);
+}
+
 TEST(Cli, BadInputGivesAClearErrorAndExitCode2) {
   std::ifstream in(src("grids/ranger-paper.yaml"));
   std::string yaml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -131,6 +179,13 @@ TEST(Cli, BadInputGivesAClearErrorAndExitCode2) {
   r = run("verify " + src("grids/ranger-paper.yaml") + " " + src("grids/constant-p6-phi0.3.csv") + " --target 7");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.output.find("--target"), std::string::npos) << r.output;
+
+  // A table whose node spacing overflows double precision (no robot could
+  // interpolate it) is refused, not verified.
+  const std::string overflow = temp("overflow.csv", "omega,p,phi\n-1e308,7.096113609688055,0.37476582363448235\n1e308,0,0\n");
+  r = run("verify " + src("grids/ranger-paper.yaml") + " " + overflow + " --target 1.2786711852544423");
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("overflows"), std::string::npos) << r.output;
 
   r = run("simulate /nonexistent.yaml " + src("grids/constant-p6-phi0.3.csv"));
   EXPECT_NE(r.code, 0);

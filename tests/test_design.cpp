@@ -52,6 +52,52 @@ TEST(Design, EveryTargetIsCertifiedWithinThreeStepsAndTheTablesVerifyAgain) {
   }
 }
 
+/// The table's smallest invariant interval around the target as dense
+/// double-precision sampling sees it: the hull of next speeds, from the
+/// target, of true speeds across the hull so far, measurements across
+/// [w - dw, w + dw] and the corners and centre of D, grown until it stops.
+Range sampled_goal_set(const Config& c, const ControllerTable& table, double target) {
+  const Disturbance& d = c.disturbance;
+  Range hull{target, target};
+  for (int round = 0; round < 400; ++round) {
+    Range next = hull;
+    for (int i = 0; i <= 120; ++i) {
+      const double w = hull[0] + (hull[1] - hull[0]) * i / 120;
+      for (int j = 0; j <= 16; ++j) {
+        const double measured = w + d.speed * (j / 8.0 - 1.0);
+        const Control<double> u = table.at(measured);
+        for (double sl : {-1.0, 0.0, 1.0})
+          for (double sp : {-1.0, 1.0})
+            for (double sa : {-1.0, 0.0, 1.0}) {
+              const Step<double> s = step(w, u.push_off + sp * d.push_off, u.step_angle + sa * d.step_angle,
+                                          c.walker.leg_length + sl * d.leg_length, c.walker);
+              next = {std::min(next[0], s.speed_next), std::max(next[1], s.speed_next)};
+            }
+      }
+    }
+    if (next[0] > hull[0] - 1e-7 && next[1] < hull[1] + 1e-7) break;
+    hull = next;
+  }
+  return hull;
+}
+
+// The certificate's goal set holds everything the table is seen to reach,
+// and is within 0.005 rad/s of it: tight, not just sound.
+TEST(Design, CertifiedGoalSetIsTheTablesOwnToFiveThousandths) {
+  for (const char* grid : {"grids/ranger-code.yaml", "grids/ranger-paper.yaml"}) {
+    const Config c = load_config(testing::source_path(grid));
+    for (const DesignedController& d : design(c, {}, no_bound()).controllers) {
+      ASSERT_TRUE(d.certified()) << d.name;
+      const Range certified = *d.certificate.goal_set, sampled = sampled_goal_set(c, *d.table, d.target);
+      EXPECT_LE(certified[0], sampled[0]) << d.name;
+      EXPECT_GE(certified[1], sampled[1]) << d.name;
+      EXPECT_LE(width(certified) - width(sampled), 0.005) << d.name << ": certified [" << certified[0] << ", "
+                                                          << certified[1] << "], sampled [" << sampled[0] << ", "
+                                                          << sampled[1] << "]";
+    }
+  }
+}
+
 TEST(Design, AnyFiniteStepCountBuysANarrowerGoal) {
   const Config c = code_config();
   DesignOptions any = no_bound();

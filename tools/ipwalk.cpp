@@ -143,15 +143,13 @@ void print_limits(const LimitsReport& report, std::ostream& out) {
   out << "| target (rad/s) | proved width >= | certified width <= | ratio | proved radius >= | certified radius <= | "
          "ratio | narrowest certified goal set | seconds |\n"
       << "|---|---|---|---|---|---|---|---|---|\n";
-  const auto text = [](const std::optional<double>& x) { return x ? fixed(*x) : std::string("-"); };
-  const auto ratio = [](const std::optional<double>& lo, const std::optional<double>& hi) {
-    return lo && hi && *lo > 0.0 ? fixed(*hi / *lo, 3) : std::string("-");
-  };
+  // Missing values print as "-" (a bound not proved, no controller certified).
+  const auto text = [](double x) { return x >= 0.0 ? fixed(x) : std::string("-"); };
+  const auto ratio = [](double lo, double hi) { return lo > 0.0 && hi >= 0.0 ? fixed(hi / lo, 3) : std::string("-"); };
   for (const TargetLimits& t : report.targets) {
-    const std::optional<double> wl = t.width_bound ? std::optional<double>(t.width_bound->bound) : std::nullopt;
-    const std::optional<double> rl = t.radius_bound ? std::optional<double>(t.radius_bound->bound) : std::nullopt;
-    const std::optional<double> wu = t.width_upper(), ru = t.radius_upper();
-    const auto& g = t.narrowest ? t.narrowest->certificate.goal_set : std::optional<Range>();
+    const double wl = t.width_bound ? t.width_bound->bound : -1.0, rl = t.radius_bound ? t.radius_bound->bound : -1.0;
+    const double wu = t.width_upper().value_or(-1.0), ru = t.radius_upper().value_or(-1.0);
+    const std::optional<Range> g = t.narrowest ? t.narrowest->certificate.goal_set : std::nullopt;
     out << "| " << fixed(t.target) << " | " << text(wl) << " | " << text(wu) << " | " << ratio(wl, wu) << " | "
         << text(rl) << " | " << text(ru) << " | " << ratio(rl, ru) << " | "
         << (g ? "[" + fixed((*g)[0]) + ", " + fixed((*g)[1]) + "]" : std::string("none")) << " | "

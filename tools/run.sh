@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Set up (if needed), configure, build, then the main job: design the paper's
-# three controllers for the shipped default config, certify them, verify each
-# exported table again, and run the paper's Monte Carlo test on it.
+# three controllers for the shipped default config (the narrowest certified
+# goal sets entered within 3 worst-case steps), certify them, verify each
+# exported table again, run the paper's Monte Carlo test on it, and bracket
+# how narrow any goal set can be (ipwalk limits).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 config="${1:-grids/ranger-paper.yaml}"
@@ -21,3 +23,6 @@ for table in "$out"/*.csv; do
   echo "== ipwalk simulate $config $table"
   ./build/ipwalk simulate "$config" "$table" --runs 1000 --steps 1000 --seed 1
 done
+echo
+echo "== ipwalk limits $config --json $out/limits.json"
+./build/ipwalk limits "$config" --json "$out/limits.json"
