@@ -149,11 +149,13 @@ void print_limits(const LimitsReport& report, std::ostream& out) {
   for (const TargetLimits& t : report.targets) {
     const double wl = t.width_bound ? t.width_bound->bound : -1.0, rl = t.radius_bound ? t.radius_bound->bound : -1.0;
     const double wu = t.width_upper().value_or(-1.0), ru = t.radius_upper().value_or(-1.0);
-    const std::optional<Range> g = t.narrowest ? t.narrowest->certificate.goal_set : std::nullopt;
+    const bool goal = t.narrowest && t.narrowest->certificate.goal_set;
     out << "| " << fixed(t.target) << " | " << text(wl) << " | " << text(wu) << " | " << ratio(wl, wu) << " | "
         << text(rl) << " | " << text(ru) << " | " << ratio(rl, ru) << " | "
-        << (g ? "[" + fixed((*g)[0]) + ", " + fixed((*g)[1]) + "]" : std::string("none")) << " | "
-        << fixed(t.seconds, 3) << " |\n";
+        << (goal ? "[" + fixed((*t.narrowest->certificate.goal_set)[0]) + ", " +
+                       fixed((*t.narrowest->certificate.goal_set)[1]) + "]"
+                 : std::string("none"))
+        << " | " << fixed(t.seconds, 3) << " |\n";
   }
   out << "total " << fixed(report.seconds, 3) << " s\n";
 }
