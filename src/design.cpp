@@ -72,7 +72,24 @@ DesignedController design_target(const Config& config, const WindowModel& model,
     return out;
   }
   for (const GoalChoice& g : goal_front(model, target, *out.narrowest, options.excesses, fo)) {
-    out.front.push_back({g.steps, g.goal, width_of(g.goal)});
+    FrontPoint p;
+    p.max_steps = g.steps;
+    p.goal_set = g.goal;
+    p.width = width_of(g.goal);
+    out.front.push_back(p);
+  }
+  if (options.certify_front) {
+    VerifyOptions quick = verify_options;
+    quick.search = false;
+    for (FrontPoint& p : out.front) {
+      const DesignedController c = certify_goal(config, model, fo, target, p.goal_set, true,
+                                                options.max_nodes.value_or(config.engine.max_nodes), quick);
+      p.certified = c.table && c.certificate.certified;
+      if (p.certified) {
+        p.certified_goal_set = c.certificate.goal_set;
+        p.certified_max_steps = c.certificate.max_steps_to_goal;
+      }
+    }
   }
   std::optional<GoalChoice> goal = choose(model, target, out.front, *out.narrowest, options.max_steps, fo);
   if (!goal && !out.front.empty()) {
@@ -283,7 +300,14 @@ nlohmann::json range_json(const std::optional<Range>& r) { return r ? nlohmann::
 nlohmann::json front_json(const DesignedController& c) {
   nlohmann::json front = nlohmann::json::array();
   for (const FrontPoint& p : c.front) {
-    front.push_back({{"max_steps", p.max_steps}, {"goal_set", p.goal_set}, {"width", p.width}});
+    nlohmann::json point = {{"max_steps", p.max_steps}, {"goal_set", p.goal_set}, {"width", p.width},
+                            {"source", "design engine (double precision at the corners of D)"}};
+    if (p.certified) {
+      point["certified_goal_set"] = *p.certified_goal_set;
+      point["certified_width"] = width_of(*p.certified_goal_set);
+      point["certified_max_steps"] = p.certified_max_steps ? nlohmann::json(*p.certified_max_steps) : nlohmann::json();
+    }
+    front.push_back(point);
   }
   return front;
 }

@@ -133,6 +133,13 @@ void print_design(const DesignReport& report, std::ostream& out) {
     out << c.name << " front (design engine; worst-case steps: goal width):";
     for (const FrontPoint& p : c.front) out << "  " << p.max_steps << ": " << fixed(p.width);
     out << "\n";
+    if (std::none_of(c.front.begin(), c.front.end(), [](const FrontPoint& p) { return p.certified; })) continue;
+    out << c.name << " front, certified (worst-case steps: goal width):";
+    for (const FrontPoint& p : c.front) {
+      if (p.certified) out << "  " << (p.certified_max_steps ? std::to_string(*p.certified_max_steps) : "none") << ": "
+                          << fixed((*p.certified_goal_set)[1] - (*p.certified_goal_set)[0]);
+    }
+    out << "\n";
   }
   for (const DesignedController& c : report.controllers) {
     if (!c.note.empty()) out << "WARNING: " << c.name << ": " << c.note << "\n";
@@ -390,6 +397,8 @@ int main(int argc, char** argv) {
                          "for the narrowest with any finite count (default 3)");
   design_cmd->add_option("--max-nodes", a.design.max_nodes, "most table nodes (default: the config's engine.max_nodes)")
       ->check(CLI::Range(4, 100000));
+  design_cmd->add_flag("--certify-front", a.design.certify_front,
+                       "also build and certify a table for every point of the width-steps front (slower)");
   design_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(CLI::NonNegativeNumber);
   design_cmd->add_option("--format", a.format, "also write the tables as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
 

@@ -27,6 +27,7 @@ struct DesignOptions {
   /// Goal widths of the front, relative to the narrowest invariant goal: (1 + r) times it.
   std::vector<double> excesses = {0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0, 1.5};
   int attempts = 5;   ///< widenings of the goal when the certificate falls short of the design
+  bool certify_front = false;  ///< also build and certify a table for every point of the front
   /// The proved lower bound on the goal width reported beside each design
   /// (nullopt: none); coarser than `ipwalk limits` uses, to keep design fast.
   std::optional<BoundOptions> bound = BoundOptions{2e-3, 12, 1, 400000};
@@ -34,11 +35,16 @@ struct DesignOptions {
   VerifyOptions verify;  ///< cells default to config.verify_cells
 };
 
-/// One point of the front: a goal interval and the worst-case steps into it.
+/// One point of the front: a goal interval and the worst-case steps into it,
+/// as the design engine finds them; with DesignOptions::certify_front, also
+/// what the verifier proves of the table built for it.
 struct FrontPoint {
   int max_steps = 0;
   Range goal_set{};
   double width = 0.0;
+  bool certified = false;                  ///< a table for this point was built and certified
+  std::optional<Range> certified_goal_set;
+  std::optional<int> certified_max_steps;  ///< none: some speed is not proved to arrive
 };
 
 /// One designed controller, with its certificate.
