@@ -4,15 +4,17 @@
 #include <cmath>
 #include <limits>
 
+#include "ipwalk/detail/parallel.hpp"
+
 namespace ipwalk {
 namespace {
 
 using R = OutwardRounding;
 
 /// Measured-speed pieces of [lo, hi]: split at every table node inside, then
-/// each segment into pieces no wider than `width` and across which the
-/// commands change by at most `step` of the actuation errors. At most
-/// `max_pieces` per segment.
+/// each segment into pieces no wider than `width` (four times that where the
+/// command is constant) and across which the commands change by at most
+/// `step` of the actuation errors. At most `max_pieces` per segment.
 std::vector<Range> measured_pieces(const ControllerTable& table, const Disturbance& d, double lo, double hi,
                                    double width, double step, int max_pieces) {
   std::vector<double> cuts = {lo};
@@ -23,7 +25,11 @@ std::vector<Range> measured_pieces(const ControllerTable& table, const Disturban
   for (std::size_t s = 0; s + 1 < cuts.size(); ++s) {
     const double a = cuts[s], b = cuts[s + 1];
     const ControlHull h = table.hull(a, b);
-    double n_real = (b - a) / width;
+    // A constant command needs no splitting for its own sake: its pieces only
+    // bound the true speeds their decisions cover (four widths).
+    const bool constant = boost::numeric::width(h.push_off) <= 1e-12 * (1.0 + boost::numeric::norm(h.push_off)) &&
+                          boost::numeric::width(h.step_angle) <= 1e-12 * (1.0 + boost::numeric::norm(h.step_angle));
+    double n_real = (b - a) / (constant ? 4.0 * width : width);
     if (d.push_off > 0.0) n_real = std::max(n_real, boost::numeric::width(h.push_off) / (step * d.push_off));
     if (d.step_angle > 0.0) n_real = std::max(n_real, boost::numeric::width(h.step_angle) / (step * d.step_angle));
     const int n = std::clamp(static_cast<int>(std::ceil(std::isfinite(n_real) ? n_real : 1.0)), 1, max_pieces);
@@ -43,10 +49,14 @@ ClosedLoop::ClosedLoop(const Config& config, const ControllerTable& table, const
   const double smax = config.limits.speed_max;
   for (const auto& [lo, hi] : measured_pieces(table, d, R::down(-d.speed), R::up(smax + d.speed), width,
                                               options.control_step, options.max_pieces)) {
-    // Every true speed a measurement in [lo, hi] can come from.
-    const Interval speeds(std::max(0.0, R::down(lo - d.speed)), std::min(smax, R::up(hi + d.speed)));
-    pieces_.push_back({lo, hi, SegmentEnclosure(segment(lo, hi), config.walker, speeds)});
+    pieces_.push_back({lo, hi, std::nullopt});
   }
+  detail::parallel_for(pieces_.size(), options.threads, [&](std::size_t k) {
+    Piece& p = pieces_[k];
+    // Every true speed a measurement in [lo, hi] can come from.
+    const Interval speeds(std::max(0.0, R::down(p.lo - d.speed)), std::min(smax, R::up(p.hi + d.speed)));
+    p.enclosure.emplace(segment(p.lo, p.hi), config.walker, speeds);
+  });
 }
 
 CommandSegment ClosedLoop::segment(double lo, double hi) const {
@@ -87,14 +97,14 @@ CellEnclosure ClosedLoop::enclose_once(double lo, double hi) const {
     if (w0 > w1) continue;
     const Interval speed(w0, w1);
     if (y0 == it->lo && y1 == it->hi) {
-      all.merge(it->enclosure.enclose(speed));
+      all.merge(it->enclosure->enclose(speed));
     } else {
       // A piece that sticks out of the window: only the part of it (its
       // position s along the piece) that this cell's measurements reach.
       const Interval span = Interval(it->hi) - Interval(it->lo);
       const Interval from = (Interval(y0) - Interval(it->lo)) / span, to = (Interval(y1) - Interval(it->lo)) / span;
       const Interval position(std::clamp(from.lower(), 0.0, 1.0), std::clamp(to.upper(), 0.0, 1.0));
-      all.merge(it->enclosure.enclose(speed, position));
+      all.merge(it->enclosure->enclose(speed, position));
     }
   }
   return {all.fall_free(), all.falls(), all.next_lo, all.next_hi};

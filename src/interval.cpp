@@ -131,8 +131,28 @@ SegmentEnclosure::SegmentEnclosure(const CommandSegment& segment, const Walker& 
   monotone_ = monotone_angle(angle_box_) && finite(push_box_) && finite(s.leg_length) && s.leg_length.lower() > 0.0 &&
               finite(speeds_);
   if (!monotone_) return;
+  // How much each quantity can bend along the segment: d^2/ds^2 =
+  // (da, dp) H (da, dp) with H its second derivatives in the applied angle
+  // and push-off, enclosed over the whole box (nested Jets).
+  // The same interval at both ends holds the command at every position (the
+  // exact command moves on a straight line between two of its points).
+  const auto same = [](const Interval& a, const Interval& b) { return a.lower() == b.lower() && a.upper() == b.upper(); };
+  constant_ = same(s.start.push_off, s.end.push_off) && same(s.start.step_angle, s.end.step_angle);
+  if (!constant_) {
+    using Second = ceres::Jet<ceres::Jet<Interval, 2>, 2>;
+    const Second angle(ceres::Jet<Interval, 2>(angle_box_, 0), 0), push(ceres::Jet<Interval, 2>(push_box_, 1), 1);
+    const Second leg{ceres::Jet<Interval, 2>(s.leg_length)}, speed{ceres::Jet<Interval, 2>(speeds_)};
+    const auto q = quantities(speed, push, step_geometry(angle, leg, walker_));
+    for (std::size_t k = 0; k < bend_.size(); ++k) {
+      const auto& h = q[k].v;  // h[i].v[j]: d^2 / d(angle, push)_i d(angle, push)_j
+      const Interval curve = delta_angle_ * delta_angle_ * h[0].v[0] + Interval(2.0) * delta_angle_ * delta_push_ * h[0].v[1] +
+                             delta_push_ * delta_push_ * h[1].v[1];
+      bend_[k] = finite(curve) ? boost::numeric::norm(curve) : kInf;
+    }
+  }
   for (int b = 0; b < 6; ++b) {
     Leaf whole;
+    whole.speeds = speeds_;
     whole.angle_error = s.angle_error;
     whole.leg_length = s.leg_length;
     split(b, whole, depth);
@@ -146,21 +166,19 @@ Control<Interval> SegmentEnclosure::command_at(const Interval& position) const {
 void SegmentEnclosure::decide(int bound, Leaf& leaf) const {
   const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
   const Interval error = push_face(segment_.push_error, spec.push_error);
-  const Control<Interval> along = command_at(leaf.position);
-  leaf.decided = {false, false, false};
-  leaf.end = {0, 0, 0};
-  for (int round = 0; round < 3; ++round) {
-    // The box with every decided coordinate at its corner.
-    const Control<Interval> at_s =
-        leaf.decided[0] ? command_at(point(leaf.end[0] ? leaf.position.upper() : leaf.position.lower())) : along;
-    const Interval angle = at_s.step_angle + (leaf.decided[1] ? at3(leaf.angle_error, 2 * leaf.end[1]) : leaf.angle_error);
-    const Interval leg = leaf.decided[2] ? at3(leaf.leg_length, 2 * leaf.end[2]) : leaf.leg_length;
+  const Control<Interval> along = command_at(Interval(0.0, 1.0));
+  leaf.decided = {false, false};
+  leaf.end = {0, 0};
+  for (int round = 0; round < 2; ++round) {
+    // The box (all positions) with every decided coordinate at its corner.
+    const Interval angle = along.step_angle + (leaf.decided[0] ? at3(leaf.angle_error, 2 * leaf.end[0]) : leaf.angle_error);
+    const Interval leg = leaf.decided[1] ? at3(leaf.leg_length, 2 * leaf.end[1]) : leaf.leg_length;
     const StepGeometry<SlopeInterval> g = step_geometry(SlopeInterval(angle, 0), SlopeInterval(leg, 1), walker_);
-    const SlopeInterval j = quantities(SlopeInterval(speeds_), SlopeInterval(at_s.push_off + error, 2), g)
+    const SlopeInterval j = quantities(SlopeInterval(leaf.speeds), SlopeInterval(along.push_off + error, 2), g)
         [static_cast<std::size_t>(spec.quantity)];
-    leaf.slope = {j.v[0] * delta_angle_ + j.v[2] * delta_push_, j.v[0], j.v[1]};
+    leaf.slope = {j.v[0], j.v[1]};
     bool progress = false;
-    for (std::size_t i = 0; i < 3; ++i) {
+    for (std::size_t i = 0; i < 2; ++i) {
       if (leaf.decided[i]) continue;
       const bool rises = leaf.slope[i].lower() > 0.0, falls = leaf.slope[i].upper() < 0.0;
       if (!(rises || falls)) continue;
@@ -168,21 +186,22 @@ void SegmentEnclosure::decide(int bound, Leaf& leaf) const {
       leaf.end[i] = (rises == spec.minimise) ? 0 : 1;
       progress = true;
     }
-    if (!progress || (leaf.decided[0] && leaf.decided[1] && leaf.decided[2])) break;
+    if (!progress || (leaf.decided[0] && leaf.decided[1])) break;
   }
-  const Interval s = point(leaf.end[0] ? leaf.position.upper() : leaf.position.lower());
-  leaf.geometry = step_geometry(command_at(s).step_angle + at3(leaf.angle_error, 2 * leaf.end[1]),
-                                at3(leaf.leg_length, 2 * leaf.end[2]), walker_);
+  for (int e = 0; e < 2; ++e) {
+    const Control<Interval>& at = e ? segment_.end : segment_.start;
+    leaf.geometry[static_cast<std::size_t>(e)] = step_geometry(at.step_angle + at3(leaf.angle_error, 2 * leaf.end[0]),
+                                                               at3(leaf.leg_length, 2 * leaf.end[1]), walker_);
+  }
 }
 
 void SegmentEnclosure::split(int bound, Leaf leaf, int depth) {
   decide(bound, leaf);
   // The undecided coordinate whose remainder is largest.
-  const std::array<double, 3> width = {boost::numeric::width(leaf.position), boost::numeric::width(leaf.angle_error),
-                                       boost::numeric::width(leaf.leg_length)};
+  const std::array<double, 2> width = {boost::numeric::width(leaf.angle_error), boost::numeric::width(leaf.leg_length)};
   int worst = -1;
   double largest = 0.0, total = 0.0;
-  for (int i = 0; i < 3; ++i) {
+  for (int i = 0; i < 2; ++i) {
     if (leaf.decided[static_cast<std::size_t>(i)]) continue;
     const double r = boost::numeric::norm(leaf.slope[static_cast<std::size_t>(i)]) * width[static_cast<std::size_t>(i)];
     total += r;
@@ -191,49 +210,69 @@ void SegmentEnclosure::split(int bound, Leaf leaf, int depth) {
       worst = i;
     }
   }
-  // Worth halving for: the squared next speed to 1e-4 (rad/s)^2; a margin
+  // Worth halving for: the squared next speed to 5e-4 (rad/s)^2 (a few
+  // 1e-4 rad/s in the next speed); a margin
   // that the remainder leaves unproved at the worst speed of the range.
   const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
   bool tight = !(worst >= 0);
-  if (!tight && spec.quantity == kSquaredNext) tight = total <= 1e-4;
+  if (!tight && spec.quantity == kSquaredNext) tight = total <= 5e-4;
   if (!tight && spec.quantity != kSquaredNext) {
-    tight = value(bound, spec.fast ? speeds_.upper() : speeds_.lower(), leaf, leaf.position).lower() > 0.0;
+    tight = value(bound, spec.fast ? leaf.speeds.upper() : leaf.speeds.lower(), leaf, Interval(0.0, 1.0)).lower() > 0.0;
   }
-  if (tight || depth <= 0) {
+  if (tight) {
     leaves_[static_cast<std::size_t>(bound)].push_back(leaf);
     return;
   }
+  // The slopes move most with the true speed: halve its range first (to a
+  // quarter of what the segment sees; a cell uses only the parts it meets),
+  // then the box.
   Leaf a = leaf, b = leaf;
-  switch (worst) {
-    case 0: std::tie(a.position, b.position) = boost::numeric::bisect(leaf.position); break;
-    case 1: std::tie(a.angle_error, b.angle_error) = boost::numeric::bisect(leaf.angle_error); break;
-    default: std::tie(a.leg_length, b.leg_length) = boost::numeric::bisect(leaf.leg_length); break;
+  if (boost::numeric::width(leaf.speeds) > boost::numeric::width(speeds_) / 4.0) {
+    std::tie(a.speeds, b.speeds) = boost::numeric::bisect(leaf.speeds);
+  } else if (depth > 0) {
+    if (worst == 0) std::tie(a.angle_error, b.angle_error) = boost::numeric::bisect(leaf.angle_error);
+    else std::tie(a.leg_length, b.leg_length) = boost::numeric::bisect(leaf.leg_length);
+    --depth;
+  } else {
+    leaves_[static_cast<std::size_t>(bound)].push_back(leaf);
+    return;
   }
-  split(bound, a, depth - 1);
-  split(bound, b, depth - 1);
+  split(bound, a, depth);
+  split(bound, b, depth);
+}
+
+Interval SegmentEnclosure::value_at(int bound, double speed, const Leaf& leaf, double s, bool whole) const {
+  const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
+  const Control<Interval> at = s == 0.0 ? segment_.start : s == 1.0 ? segment_.end : command_at(point(s));
+  const StepGeometry<Interval> g =
+      whole ? leaf.geometry[s == 0.0 ? 0 : 1]
+            : step_geometry(at.step_angle + at3(leaf.angle_error, 2 * leaf.end[0]), at3(leaf.leg_length, 2 * leaf.end[1]),
+                            walker_);
+  Interval v = quantities(point(speed), at.push_off + push_face(segment_.push_error, spec.push_error), g)
+      [static_cast<std::size_t>(spec.quantity)];
+  // Mean-value remainder, from the corner, in the undecided coordinates.
+  const std::array<Interval, 2> offset = {leaf.angle_error - at3(leaf.angle_error, 2 * leaf.end[0]),
+                                          leaf.leg_length - at3(leaf.leg_length, 2 * leaf.end[1])};
+  for (std::size_t i = 0; i < 2; ++i) {
+    if (!leaf.decided[i]) v += leaf.slope[i] * offset[i];
+  }
+  return v;
 }
 
 Interval SegmentEnclosure::value(int bound, double speed, const Leaf& leaf, const Interval& position) const {
   const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
-  // The part of the leaf's positions that is asked about.
-  const Interval part(std::max(position.lower(), leaf.position.lower()), std::min(position.upper(), leaf.position.upper()));
-  // A constant command's corner geometry does not depend on the position.
-  const bool constant = delta_angle_.lower() == 0.0 && delta_angle_.upper() == 0.0;
-  const bool whole = constant || (part.lower() == leaf.position.lower() && part.upper() == leaf.position.upper());
-  const Interval s = point(leaf.end[0] ? part.upper() : part.lower());
-  const Control<Interval> at_s = command_at(s);
-  const StepGeometry<Interval> g = whole ? leaf.geometry
-                                         : step_geometry(at_s.step_angle + at3(leaf.angle_error, 2 * leaf.end[1]),
-                                                         at3(leaf.leg_length, 2 * leaf.end[2]), walker_);
-  Interval v = quantities(point(speed), at_s.push_off + push_face(segment_.push_error, spec.push_error), g)
-      [static_cast<std::size_t>(spec.quantity)];
-  // Mean-value remainder, from the corner, in the undecided coordinates.
-  const std::array<Interval, 3> offset = {part - s, leaf.angle_error - at3(leaf.angle_error, 2 * leaf.end[1]),
-                                          leaf.leg_length - at3(leaf.leg_length, 2 * leaf.end[2])};
-  for (std::size_t i = 0; i < 3; ++i) {
-    if (!leaf.decided[i]) v += leaf.slope[i] * offset[i];
-  }
-  return v;
+  const double s0 = position.lower(), s1 = position.upper();
+  // A constant command is the start's at every position; else both ends,
+  // with the geometry precomputed at the segment's own ends.
+  if (constant_) return value_at(bound, speed, leaf, 0.0, true);
+  const Interval first = value_at(bound, speed, leaf, s0, s0 == 0.0);
+  const Interval last = value_at(bound, speed, leaf, s1, s1 == 1.0);
+  // Between the ends the quantity bends by at most bend (s1 - s0)^2 / 8.
+  const Interval span = Interval(s1) - Interval(s0);
+  const double sag = (Interval(bend_[static_cast<std::size_t>(spec.quantity)]) * span * span / Interval(8.0)).upper();
+  if (!std::isfinite(sag)) return Interval(-kInf, kInf);
+  return Interval(OutwardRounding::down(std::min(first.lower(), last.lower()) - sag),
+                  OutwardRounding::up(std::max(first.upper(), last.upper()) + sag));
 }
 
 StepEnclosure SegmentEnclosure::enclose_monotone(const Interval& speed, const Interval& position) const {
@@ -241,13 +280,16 @@ StepEnclosure SegmentEnclosure::enclose_monotone(const Interval& speed, const In
     const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
     const double w = spec.fast ? speed.upper() : speed.lower();
     double lo = kInf, hi = -kInf;
+    bool any = false;
     for (const Leaf& leaf : leaves_[static_cast<std::size_t>(bound)]) {
-      if (leaf.position.upper() < position.lower() || leaf.position.lower() > position.upper()) continue;
+      if (w < leaf.speeds.lower() || w > leaf.speeds.upper()) continue;  // decided for other speeds
       const Interval v = value(bound, w, leaf, position);
       lo = lower_of(lo, v.lower());
       hi = upper_of(hi, v.upper());
+      any = true;
     }
-    return Interval(lo, hi);
+    // No leaf for this speed (cannot happen inside `speeds`): nothing proved.
+    return any ? Interval(lo, hi) : Interval(-kInf, kInf);
   };
   StepEnclosure out;
   for (FailureMode mode : kFailureModes) out.margin_lo[static_cast<std::size_t>(mode)] = bounded(bound_of(mode)).lower();
@@ -270,8 +312,10 @@ StepEnclosure SegmentEnclosure::enclose_monotone(const Interval& speed, const In
   return out;
 }
 
-StepEnclosure SegmentEnclosure::enclose(const Interval& speed, const Interval& position) const {
+StepEnclosure SegmentEnclosure::enclose(const Interval& speed, const Interval& position_in) const {
   const bool inside = speed.lower() >= speeds_.lower() && speed.upper() <= speeds_.upper();
+  // Positions outside the segment are not the segment's: clip.
+  const Interval position(std::clamp(position_in.lower(), 0.0, 1.0), std::clamp(position_in.upper(), 0.0, 1.0));
   if (!monotone_ || !finite(speed) || speed.lower() < 0.0 || !inside) return enclose_natural(speed, push_box_, natural_);
   return enclose_monotone(speed, position);
 }

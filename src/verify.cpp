@@ -184,7 +184,9 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
                      std::to_string(config.limits.speed_max) + "]");
   }
   const auto start = std::chrono::steady_clock::now();
-  const ClosedLoop closed_loop(config, table, options.closed_loop);
+  ClosedLoopOptions loop_options = options.closed_loop;
+  loop_options.threads = options.threads;
+  const ClosedLoop closed_loop(config, table, loop_options);
   Cells cells;
   cells.bounds = CellGrid::uniform(0.0, config.limits.speed_max, options.cells).bounds();
   cells.enclosures.resize(static_cast<std::size_t>(options.cells));

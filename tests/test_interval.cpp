@@ -105,6 +105,74 @@ TEST(EncloseStep, RandomPointsLieInsideEnclosures) {
   EXPECT_GT(certain, 1000);
 }
 
+// A command moving along a segment, asked about a part of it (what the
+// verifier does at a cell's window edges): every step of that part lies inside
+// the enclosure. Found unsound once (choices made at one end of the segment
+// reused at the other); here are the reproducers plus 4000 random segments.
+TEST(SegmentEnclosure, PartsOfAMovingCommandAreEnclosed) {
+  std::mt19937_64 rng(4242);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  const auto check = [&](const CommandSegment& seg, const Interval& speeds, const Interval& speed,
+                         const Interval& position, int depth) {
+    const StepEnclosure e = SegmentEnclosure(seg, kRanger, speeds, depth).enclose(speed, position);
+    for (int k = 0; k < 400; ++k) {
+      const auto pick = [&](const Interval& x) {
+        const double u = unit(rng);
+        return u < 0.2 ? x.lower() : u > 0.8 ? x.upper() : x.lower() + (x.upper() - x.lower()) * unit(rng);
+      };
+      const double s = pick(position), w = pick(speed);
+      const double p = seg.start.push_off.lower() + s * (seg.end.push_off.lower() - seg.start.push_off.lower()) +
+                       pick(seg.push_error);
+      const double a = seg.start.step_angle.lower() + s * (seg.end.step_angle.lower() - seg.start.step_angle.lower()) +
+                       pick(seg.angle_error);
+      const Step<double> st = step(w, p, a, pick(seg.leg_length), kRanger);
+      bool fall_free = true;
+      for (std::size_t m = 0; m < kFailureModeCount; ++m) {
+        ASSERT_GE(st.margins[m], e.margin_lo[m]) << "mode " << m << " at s " << s << " w " << w;
+        fall_free = fall_free && st.margins[m] > 0.0;
+      }
+      if (fall_free) {
+        ASSERT_GE(st.speed_next, e.next_lo) << "s " << s << " w " << w;
+        ASSERT_LE(st.speed_next, e.next_hi) << "s " << s << " w " << w;
+      }
+    }
+  };
+  // The reproducers of the soundness campaign.
+  CommandSegment wide;
+  wide.start = {Interval(0.00050882546033578129), Interval(0.25287931460533269)};
+  wide.end = {Interval(0.00020826259900327685), Interval(0.50548571765681849)};
+  wide.push_error = Interval(-0.63051202191460676, 6.6594091562793435e-07);
+  wide.leg_length = Interval(0.91230378346865648, 1.0194716328004771);
+  check(wide, Interval(1.9273481555731493, 2.0301821259789214), Interval(2.0285116154421323, 2.0290817708046345),
+        Interval(0.84861511488342423, 0.91666380292347915), 0);
+  CommandSegment d_sized;
+  d_sized.start = {Interval(5.292287969306582), Interval(0.42399529169962191)};
+  d_sized.end = {Interval(5.144143430096631), Interval(0.42463037131184894)};
+  d_sized.push_error = Interval(-0.6082383094018332, 0.6082383094018332);
+  d_sized.angle_error = Interval(-0.02617993877991494, 0.02617993877991494);
+  d_sized.leg_length = Interval(0.912, 1.008);
+  const Interval speeds(0.88753006129640311, 1.1601041945179742);
+  check(d_sized, speeds, speeds, Interval(0.065077280465370174), 4);
+  // Random segments: command changes from none to large, errors of D's size
+  // or smaller, sub-ranges of positions and speeds.
+  for (int i = 0; i < 4000; ++i) {
+    CommandSegment seg;
+    const double p0 = 12.0 * unit(rng), a0 = 0.03 + 0.5 * unit(rng);
+    const double dp = unit(rng) < 0.3 ? 0.0 : 4.0 * (unit(rng) - 0.5), da = unit(rng) < 0.3 ? 0.0 : 0.2 * (unit(rng) - 0.5);
+    seg.start = {Interval(p0), Interval(a0)};
+    seg.end = {Interval(p0 + dp), Interval(a0 + da)};
+    const double ep = 0.7 * unit(rng), ea = 0.03 * unit(rng), el = 0.05 * unit(rng);
+    seg.push_error = Interval(-ep, ep);
+    seg.angle_error = Interval(-ea, ea);
+    seg.leg_length = Interval(0.96 - el, 0.96 + el);
+    const double w0 = 2.4 * unit(rng), w1 = w0 + 0.3 * unit(rng);
+    const double c0 = w0 + (w1 - w0) * unit(rng), c1 = c0 + (w1 - c0) * unit(rng) * 0.1;
+    const double s0 = unit(rng), s1 = s0 + (1.0 - s0) * unit(rng);
+    check(seg, Interval(w0, w1), Interval(c0, c1), unit(rng) < 0.5 ? Interval(0.0, 1.0) : Interval(s0, s1),
+          static_cast<int>(5 * unit(rng)));
+  }
+}
+
 /// The range of w_next over a dense grid of the box: a lower bound on the true range.
 std::array<double, 2> sampled_range(const StepBox& box, int n = 9) {
   std::array<double, 2> r = {std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()};

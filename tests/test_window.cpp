@@ -59,8 +59,12 @@ TEST(WindowModel, PushOffRangeServesEveryCornerOfTheWindow) {
     };
     // Inside the range (at its ends a strict margin is exactly 0).
     for (double f : {0.001, 0.25, 0.5, 0.75, 0.999}) EXPECT_TRUE(lands(r.lo + f * (r.hi - r.lo))) << "angle " << k;
-    if (r.lo > 1e-6) EXPECT_FALSE(lands(r.lo - 1e-3)) << "angle " << k;
-    if (r.hi < c.limits.push_off_max - 1e-6) EXPECT_FALSE(lands(r.hi + 1e-3)) << "angle " << k;
+    if (r.lo > 1e-6) {
+      EXPECT_FALSE(lands(r.lo - 1e-3)) << "angle " << k;
+    }
+    if (r.hi < c.limits.push_off_max - 1e-6) {
+      EXPECT_FALSE(lands(r.hi + 1e-3)) << "angle " << k;
+    }
     // The slack of a command is its distance to the nearer end.
     EXPECT_NEAR(model.slack({0.5 * (r.lo + r.hi), model.angle(k)}, target), r.slack(), 1e-9);
   }

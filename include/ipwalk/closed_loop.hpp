@@ -9,6 +9,7 @@
 // measurements reach, clipped to them.
 #pragma once
 
+#include <optional>
 #include <vector>
 
 #include "ipwalk/interval.hpp"
@@ -22,6 +23,7 @@ struct ClosedLoopOptions {
   double control_step = 0.25;   ///< most change of the commands across a piece, as a share of the actuation errors
   int max_pieces = 64;          ///< most pieces per table segment
   int cell_bisections = 4;      ///< halvings of a cell whose failure modes stay undecided
+  int threads = 0;              ///< pieces prepared on this many threads (0 = all cores); the result does not depend on it
 };
 
 /// Certified analysis of one true-speed cell.
@@ -41,7 +43,7 @@ class ClosedLoop {
  private:
   struct Piece {
     double lo, hi;  ///< measured speeds
-    SegmentEnclosure enclosure;
+    std::optional<SegmentEnclosure> enclosure;  ///< always set once built
   };
   CommandSegment segment(double lo, double hi) const;
   CellEnclosure enclose_once(double lo, double hi) const;

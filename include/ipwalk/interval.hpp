@@ -164,16 +164,19 @@ struct CommandSegment {
 /// A command segment prepared for enclosures of its steps from a range of
 /// true speeds. While every applied angle lies in (0, 45 deg), w_next and
 /// each margin are monotone in the true speed and in the push-off error with
-/// known signs, so each bound sits on a known face of those two. On that
-/// face the signs in the segment position s, the angle error and the leg
-/// length come from interval slopes (SlopeInterval), decided one coordinate
-/// at a time: a coordinate whose sign is decided is fixed at its corner, which
-/// narrows the slopes of the others. Where every sign is decided the extreme
-/// is a corner, evaluated with thin intervals (tight to rounding); an
-/// undecided coordinate gets the mean-value remainder from its corner, unless
-/// the box is halved there (and each half decided again). The signs are
-/// decided once, over every true speed the segment will see, so an enclosure
-/// costs a few point evaluations. Outside
+/// known signs, so each bound sits on a known face of those two. Along the
+/// segment (position s) a bound is taken at both ends of the positions asked
+/// about, less the most the quantity can bend between them (|f''| / 8 from
+/// second derivatives over the whole box: second order in the change of
+/// command, exact for a constant one). In the angle error and the leg length
+/// the signs come from interval slopes (SlopeInterval), decided one at a
+/// time: a coordinate whose sign is decided sits at its corner, which narrows
+/// the slope of the other; where a sign stays undecided the range of true
+/// speeds is halved first (a cell then uses only the halves it meets), then
+/// the box where the remainder is largest (a small tree per bound), and at a
+/// leaf the undecided coordinate gets the mean-value remainder. Corners are evaluated with thin intervals,
+/// tight to rounding. The signs are decided once, over every true speed the
+/// segment will see, so an enclosure costs a few point evaluations. Outside
 /// (0, 45 deg) the natural extension over the whole box is used. Immutable
 /// once built: safe to share between threads.
 class SegmentEnclosure {
@@ -186,22 +189,24 @@ class SegmentEnclosure {
   StepEnclosure enclose(const Interval& speed, const Interval& position = Interval(0.0, 1.0)) const;
   const CommandSegment& segment() const { return segment_; }
 
-  /// A part of the box over which one bound's signs were decided: its
-  /// position range along the segment, angle errors and leg lengths; the end
-  /// (0 low, 1 high) of each coordinate where the bound is attained, and the
-  /// slopes of the coordinates left undecided (mean-value remainder).
+  /// A part of the (true speed, angle error, leg length) box over which one
+  /// bound's signs were decided: the end (0 low, 1 high) of each where it is
+  /// attained, the slopes of those left undecided (mean-value remainder), and
+  /// the geometry at that corner at both ends of the segment.
   struct Leaf {
-    Interval position{0.0, 1.0}, angle_error, leg_length;
-    std::array<int, 3> end{};
-    std::array<bool, 3> decided{};
-    std::array<Interval, 3> slope;
-    StepGeometry<Interval> geometry;  ///< at the corner
+    Interval speeds;  ///< the true speeds the decisions hold for
+    Interval angle_error, leg_length;
+    std::array<int, 2> end{};
+    std::array<bool, 2> decided{};
+    std::array<Interval, 2> slope;
+    std::array<StepGeometry<Interval>, 2> geometry;  ///< at s = 0 and s = 1
   };
 
  private:
   void decide(int bound, Leaf& leaf) const;
   void split(int bound, Leaf leaf, int depth);
   Interval value(int bound, double speed, const Leaf& leaf, const Interval& position) const;
+  Interval value_at(int bound, double speed, const Leaf& leaf, double s, bool whole) const;
   StepEnclosure enclose_monotone(const Interval& speed, const Interval& position) const;
   Control<Interval> command_at(const Interval& position) const;
 
@@ -209,9 +214,11 @@ class SegmentEnclosure {
   Walker walker_;
   Interval speeds_;
   bool monotone_ = false;
+  bool constant_ = false;           ///< the same command interval at both ends
   Interval push_box_, angle_box_;   ///< hull of the applied inputs
   Interval delta_push_, delta_angle_;
   StepGeometry<Interval> natural_;  ///< over the whole box
+  std::array<double, 5> bend_{};    ///< per quantity: the most |d^2/ds^2| over the box
   std::array<std::vector<Leaf>, 6> leaves_;  ///< per bound
 };
 
