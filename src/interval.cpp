@@ -28,6 +28,18 @@ std::array<T, kQuantities> quantities(const T& speed, const P& push_off, const S
   return {squared_speed_next(plus, g), m[0], m[1], m[2], m[3]};     // eq. 3
 }
 
+/// One of them, computing only what it needs.
+template <typename T, typename P>
+T quantity(int which, const T& speed, const P& push_off, const StepGeometry<T>& g) {
+  const Swing<T> swing = swing_down(speed, g);
+  if (which == quantity_of(FailureMode::flight_early)) return flight_early_margin(swing, g);         // eq. 4
+  if (which == quantity_of(FailureMode::heel_strike)) return heel_strike_margin(swing, push_off, g);  // eq. 5
+  const T plus = speed_after_strike(swing, push_off, g);                                              // eq. 2
+  if (which == quantity_of(FailureMode::flight_late)) return flight_late_margin(plus, g);            // eq. 6
+  if (which == quantity_of(FailureMode::fall_back)) return fall_back_margin(plus, g);
+  return squared_speed_next(plus, g);                                                                 // eq. 3
+}
+
 /// The whole-box natural interval extension: always sound, loose where the
 /// box is wide, used where monotonicity in speed and push-off does not hold.
 StepEnclosure enclose_natural(const Interval& speed, const Interval& push_off, const StepGeometry<Interval>& geometry) {
@@ -118,6 +130,24 @@ Interval push_face(const Interval& error, int end) {
 
 }  // namespace
 
+/// Preparing a segment evaluates the same boxes for several bounds, rounds
+/// and halves of the speed range: each geometry and each set of slopes once.
+struct SegmentEnclosure::Memo {
+  using Key = std::array<double, 4>;
+  static Key key(const Interval& a, const Interval& b) { return {a.lower(), a.upper(), b.lower(), b.upper()}; }
+  std::vector<std::pair<Key, StepGeometry<SlopeInterval>>> slopes_geometry;
+  std::vector<std::pair<Key, StepGeometry<Interval>>> point_geometry;
+  std::vector<std::tuple<Key, Key, std::array<SlopeInterval, kQuantities>>> slopes;  ///< (box, speeds and push)
+
+  template <typename V, typename F>
+  static const auto& find(V& cache, const Key& k, F make) {
+    for (const auto& [key, value] : cache)
+      if (key == k) return value;
+    cache.emplace_back(k, make());
+    return cache.back().second;
+  }
+};
+
 SegmentEnclosure::SegmentEnclosure(const CommandSegment& segment, const Walker& walker, const Interval& speeds,
                                    int depth)
     : segment_(segment), walker_(walker), speeds_(speeds) {
@@ -150,12 +180,13 @@ SegmentEnclosure::SegmentEnclosure(const CommandSegment& segment, const Walker& 
       bend_[k] = finite(curve) ? boost::numeric::norm(curve) : kInf;
     }
   }
+  Memo memo;
   for (int b = 0; b < 6; ++b) {
     Leaf whole;
     whole.speeds = speeds_;
     whole.angle_error = s.angle_error;
     whole.leg_length = s.leg_length;
-    split(b, whole, depth);
+    split(b, whole, depth, memo);
   }
 }
 
@@ -163,19 +194,29 @@ Control<Interval> SegmentEnclosure::command_at(const Interval& position) const {
   return {segment_.start.push_off + position * delta_push_, segment_.start.step_angle + position * delta_angle_};
 }
 
-void SegmentEnclosure::decide(int bound, Leaf& leaf) const {
+void SegmentEnclosure::decide(int bound, Leaf& leaf, Memo& memo) const {
   const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
   const Interval error = push_face(segment_.push_error, spec.push_error);
   const Control<Interval> along = command_at(Interval(0.0, 1.0));
+  const Interval push = along.push_off + error;
   leaf.decided = {false, false};
   leaf.end = {0, 0};
   for (int round = 0; round < 2; ++round) {
     // The box (all positions) with every decided coordinate at its corner.
     const Interval angle = along.step_angle + (leaf.decided[0] ? at3(leaf.angle_error, 2 * leaf.end[0]) : leaf.angle_error);
     const Interval leg = leaf.decided[1] ? at3(leaf.leg_length, 2 * leaf.end[1]) : leaf.leg_length;
-    const StepGeometry<SlopeInterval> g = step_geometry(SlopeInterval(angle, 0), SlopeInterval(leg, 1), walker_);
-    const SlopeInterval j = quantities(SlopeInterval(leaf.speeds), SlopeInterval(along.push_off + error, 2), g)
-        [static_cast<std::size_t>(spec.quantity)];
+    const Memo::Key box = Memo::key(angle, leg), inputs = Memo::key(leaf.speeds, push);
+    const std::array<SlopeInterval, kQuantities>* q = nullptr;
+    for (const auto& [b, i, value] : memo.slopes)
+      if (b == box && i == inputs) q = &value;
+    if (!q) {
+      const StepGeometry<SlopeInterval>& g = Memo::find(memo.slopes_geometry, box, [&] {
+        return step_geometry(SlopeInterval(angle, 0), SlopeInterval(leg, 1), walker_);
+      });
+      memo.slopes.emplace_back(box, inputs, quantities(SlopeInterval(leaf.speeds), SlopeInterval(push, 2), g));
+      q = &std::get<2>(memo.slopes.back());
+    }
+    const SlopeInterval& j = (*q)[static_cast<std::size_t>(spec.quantity)];
     leaf.slope = {j.v[0], j.v[1]};
     bool progress = false;
     for (std::size_t i = 0; i < 2; ++i) {
@@ -190,13 +231,15 @@ void SegmentEnclosure::decide(int bound, Leaf& leaf) const {
   }
   for (int e = 0; e < 2; ++e) {
     const Control<Interval>& at = e ? segment_.end : segment_.start;
-    leaf.geometry[static_cast<std::size_t>(e)] = step_geometry(at.step_angle + at3(leaf.angle_error, 2 * leaf.end[0]),
-                                                               at3(leaf.leg_length, 2 * leaf.end[1]), walker_);
+    const Interval angle = at.step_angle + at3(leaf.angle_error, 2 * leaf.end[0]);
+    const Interval leg = at3(leaf.leg_length, 2 * leaf.end[1]);
+    leaf.geometry[static_cast<std::size_t>(e)] =
+        Memo::find(memo.point_geometry, Memo::key(angle, leg), [&] { return step_geometry(angle, leg, walker_); });
   }
 }
 
-void SegmentEnclosure::split(int bound, Leaf leaf, int depth) {
-  decide(bound, leaf);
+void SegmentEnclosure::split(int bound, Leaf leaf, int depth, Memo& memo) {
+  decide(bound, leaf, memo);
   // The undecided coordinate whose remainder is largest.
   const std::array<double, 2> width = {boost::numeric::width(leaf.angle_error), boost::numeric::width(leaf.leg_length)};
   int worst = -1;
@@ -237,8 +280,8 @@ void SegmentEnclosure::split(int bound, Leaf leaf, int depth) {
     leaves_[static_cast<std::size_t>(bound)].push_back(leaf);
     return;
   }
-  split(bound, a, depth);
-  split(bound, b, depth);
+  split(bound, a, depth, memo);
+  split(bound, b, depth, memo);
 }
 
 Interval SegmentEnclosure::value_at(int bound, double speed, const Leaf& leaf, double s, bool whole) const {
@@ -248,8 +291,7 @@ Interval SegmentEnclosure::value_at(int bound, double speed, const Leaf& leaf, d
       whole ? leaf.geometry[s == 0.0 ? 0 : 1]
             : step_geometry(at.step_angle + at3(leaf.angle_error, 2 * leaf.end[0]), at3(leaf.leg_length, 2 * leaf.end[1]),
                             walker_);
-  Interval v = quantities(point(speed), at.push_off + push_face(segment_.push_error, spec.push_error), g)
-      [static_cast<std::size_t>(spec.quantity)];
+  Interval v = quantity(spec.quantity, point(speed), at.push_off + push_face(segment_.push_error, spec.push_error), g);
   // Mean-value remainder, from the corner, in the undecided coordinates.
   const std::array<Interval, 2> offset = {leaf.angle_error - at3(leaf.angle_error, 2 * leaf.end[0]),
                                           leaf.leg_length - at3(leaf.leg_length, 2 * leaf.end[1])};
@@ -293,11 +335,15 @@ StepEnclosure SegmentEnclosure::enclose_monotone(const Interval& speed, const In
   };
   StepEnclosure out;
   for (FailureMode mode : kFailureModes) out.margin_lo[static_cast<std::size_t>(mode)] = bounded(bound_of(mode)).lower();
-  // Upper bounds only serve to recognise boxes that surely fall: the
-  // natural extension suffices.
-  const Step<Interval> natural = step(speed, push_box_, natural_);
-  for (std::size_t m = 0; m < kFailureModeCount; ++m) out.margin_hi[m] = natural.margins[m].upper();
+  // Upper bounds only serve to recognise boxes that surely fall (the natural
+  // extension suffices), and only where some mode is not excluded.
   constexpr auto fb = static_cast<std::size_t>(FailureMode::fall_back);
+  if (out.fall_free()) {
+    out.margin_hi.fill(kInf);
+  } else {
+    const Step<Interval> natural = step(speed, push_box_, natural_);
+    for (std::size_t m = 0; m < kFailureModeCount; ++m) out.margin_hi[m] = natural.margins[m].upper();
+  }
   if (out.margin_hi[fb] > 0.0) {
     // The squared next speed: its top bounds every fall-free point's (w+ > 0
     // there, where it rises with speed and push-off); its bottom only where

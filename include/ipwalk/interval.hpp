@@ -203,8 +203,9 @@ class SegmentEnclosure {
   };
 
  private:
-  void decide(int bound, Leaf& leaf) const;
-  void split(int bound, Leaf leaf, int depth);
+  struct Memo;  ///< geometries and slopes shared by the bounds while preparing
+  void decide(int bound, Leaf& leaf, Memo& memo) const;
+  void split(int bound, Leaf leaf, int depth, Memo& memo);
   Interval value(int bound, double speed, const Leaf& leaf, const Interval& position) const;
   Interval value_at(int bound, double speed, const Leaf& leaf, double s, bool whole) const;
   StepEnclosure enclose_monotone(const Interval& speed, const Interval& position) const;
