@@ -440,7 +440,6 @@ ChainRow assemble(std::vector<ChainItem> items, int fall) {
 
 std::vector<char> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options) {
   ClosedLoopOptions loop_options;
-  loop_options.threads = options.threads;
   const ClosedLoop loop(config, table, loop_options);
   const double smax = config.limits.speed_max;
   const int n = options.bins;

@@ -197,7 +197,6 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
                             : std::chrono::steady_clock::time_point::max();
   const auto late = [&] { return std::chrono::steady_clock::now() > deadline; };
   ClosedLoopOptions loop_options = options.closed_loop;
-  loop_options.threads = options.threads;
   loop_options.deadline = deadline;
   const ClosedLoop closed_loop(config, table, loop_options);
   Cells cells;
@@ -290,7 +289,9 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
 nlohmann::json to_json(const VerifyReport& r) {
   nlohmann::json cells = nlohmann::json::array();
   for (const CellResult& c : r.cells) {
-    nlohmann::json next = c.next_lo <= c.next_hi ? nlohmann::json::array({c.next_lo, c.next_hi}) : nlohmann::json();
+    // null: no fall-free step, or none bounded (an undecided cell)
+    const bool bounded = c.next_lo <= c.next_hi && std::isfinite(c.next_lo) && std::isfinite(c.next_hi);
+    nlohmann::json next = bounded ? nlohmann::json::array({c.next_lo, c.next_hi}) : nlohmann::json();
     cells.push_back({{"lo", c.lo},
                      {"hi", c.hi},
                      {"status", to_string(c.status)},

@@ -54,7 +54,8 @@ struct CellResult {
   double lo = 0.0, hi = 0.0;  ///< true-speed cell [lo, hi] (cells at the goal set's edges are finer)
   CellStatus status = CellStatus::unknown;
   /// Enclosure of every next speed of a fall-free step from the cell
-  /// (lo > hi: no fall-free step).
+  /// (lo > hi: no fall-free step; [0, inf] where an undecided cell was not
+  /// enclosed further once undecided; JSON null for both).
   double next_lo = 0.0, next_hi = 0.0;
   /// Paper's eq. 17 proved here: (w_next - w*)^2 < (w - w*)^2 for all steps.
   bool lyapunov_decrease = false;
