@@ -33,6 +33,7 @@ add_library(ipwalk_core
   src/interval.cpp
   src/table.cpp
   src/io.cpp
+  src/progress.cpp
   src/closed_loop.cpp
   src/verify.cpp
   src/simulate.cpp

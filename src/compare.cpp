@@ -10,6 +10,7 @@ namespace ipwalk {
 
 MethodMeasure measure(const Config& config, const ControllerTable& table, double target, const std::string& method,
                       double design_seconds, const CompareOptions& options) {
+  const Deadline limit(options.time_limit, "compare");
   MethodMeasure m;
   m.method = method;
   m.available = true;
@@ -17,6 +18,8 @@ MethodMeasure measure(const Config& config, const ControllerTable& table, double
   VerifyOptions v;
   v.cells = config.verify_cells;
   v.threads = options.threads;
+  v.time_limit = limit.seconds_left();
+  v.progress = options.progress;
   const VerifyReport r = verify(config, table, target, v);
   m.certified = r.certified;
   m.safe_fraction = r.safe_fraction;
@@ -39,9 +42,12 @@ std::vector<TargetComparison> compare(const Config& config, const CompareOptions
     throw InputError("compare: need one extra table per target (" + std::to_string(config.targets.size()) + "), got " +
                      std::to_string(extra.size()));
   }
+  const Deadline limit(options.time_limit, "compare");
   DesignOptions d;
   d.threads = options.threads;
   const DesignReport engine = design(config, config.targets, d);
+  // The parts share what is left of the time limit.
+  CompareOptions part = options;
   std::vector<TargetComparison> out;
   for (std::size_t k = 0; k < config.targets.size(); ++k) {
     const double target = config.targets[k];
@@ -50,7 +56,8 @@ std::vector<TargetComparison> compare(const Config& config, const CompareOptions
     c.name = e.name;
     c.target = target;
     if (e.table) {
-      c.methods.push_back(measure(config, *e.table, target, "engine", e.seconds, options));
+      part.time_limit = limit.seconds_left();
+      c.methods.push_back(measure(config, *e.table, target, "engine", e.seconds, part));
     } else {
       MethodMeasure none;
       none.method = "engine";
@@ -58,9 +65,13 @@ std::vector<TargetComparison> compare(const Config& config, const CompareOptions
       none.design_seconds = e.seconds;
       c.methods.push_back(none);
     }
-    const NlpTable nlp = design_nlp(config, target, options.points > 0 ? options.points : config.table_points);
+    NlpOptions nlp_options;
+    nlp_options.time_limit = limit.seconds_left();
+    nlp_options.progress = options.progress;
+    const NlpTable nlp = design_nlp(config, target, options.points > 0 ? options.points : config.table_points, nlp_options);
     if (const auto table = nlp.table()) {
-      c.methods.push_back(measure(config, *table, target, "NLP", nlp.seconds, options));
+      part.time_limit = limit.seconds_left();
+      c.methods.push_back(measure(config, *table, target, "NLP", nlp.seconds, part));
       std::size_t failed = 0;
       for (const NlpPoint& p : nlp.points) failed += !p.solved;
       if (failed) c.methods.back().note = std::to_string(failed) + " NLP points failed and were left out";
@@ -71,7 +82,8 @@ std::vector<TargetComparison> compare(const Config& config, const CompareOptions
       none.design_seconds = nlp.seconds;
       c.methods.push_back(none);
     }
-    if (!extra.empty()) c.methods.push_back(measure(config, extra[k], target, extra_name, 0.0, options));
+    part.time_limit = limit.seconds_left();
+    if (!extra.empty()) c.methods.push_back(measure(config, extra[k], target, extra_name, 0.0, part));
     out.push_back(std::move(c));
   }
   return out;

@@ -70,6 +70,7 @@ LimitsReport limits(const Config& config, const std::vector<double>& targets_in,
   // Four independent jobs per target, one thread each: the two proofs and the
   // two certified controllers.
   std::vector<Clock::duration> spent(4 * targets.size());
+  StageProgress progress(options.progress, "limits: bounds and controllers", spent.size());
   detail::parallel_for(4 * targets.size(), options.threads, [&](std::size_t job) {
     const auto job_start = Clock::now();
     TargetLimits& t = report.targets[job / 4];
@@ -81,6 +82,7 @@ LimitsReport limits(const Config& config, const std::vector<double>& targets_in,
       default: t.centred = certified_narrowest(config, target, GoalMeasure::radius, options, verify); break;
     }
     spent[job] = Clock::now() - job_start;
+    progress.done();
   });
   for (std::size_t k = 0; k < targets.size(); ++k) {
     report.targets[k].target = targets[k];

@@ -122,9 +122,30 @@ void check(const MarkovOptions& o) {
     throw InputError("markov: refine_depth must be in [0, 30], got " + std::to_string(o.refine_depth));
 }
 
+namespace {
+
+/// Every bound unknown (the time limit left the chain unfinished): [0, inf]
+/// steps, [0, 1] probabilities, no estimate.
+MarkovReport unknown(MarkovReport r, double speed_max, std::chrono::steady_clock::time_point start) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const MarkovBounds steps{0.0, nan, kInf}, probability{0.0, nan, 1.0};
+  r.speeds.clear();
+  for (int k = 0; k < r.bins; ++k) r.speeds.push_back(speed_max * (k + 0.5) / r.bins);
+  r.steps_to_fall.assign(static_cast<std::size_t>(r.bins), steps);
+  r.steps_to_goal.assign(static_cast<std::size_t>(r.bins), steps);
+  r.fall_within_horizon.assign(static_cast<std::size_t>(r.bins), probability);
+  r.mean_steps_to_fall = r.mean_steps_to_goal = steps;
+  r.fall_within_horizon_mean = r.fall_per_step_steady = probability;
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return r;
+}
+
+}  // namespace
+
 MarkovReport markov(const Config& config, const ControllerTable& table, const MarkovOptions& options) {
   check(options);
   const auto start = std::chrono::steady_clock::now();
+  const Deadline limit(options.time_limit, "markov");
   const Config c = scaled(config, options.scale);
   MarkovReport r;
   r.bins = options.bins;
@@ -142,13 +163,18 @@ MarkovReport markov(const Config& config, const ControllerTable& table, const Ma
   const int strata = paper ? options.leg_pieces : 1;
   std::vector<Mean> fall(static_cast<std::size_t>(options.bins)), goal(fall.size()), horizon(fall.size());
   std::vector<double> edges;
-  const std::vector<char> proved = detail::proved_fall_free(c, table, options);  // shared by the strata
+  const std::vector<char> proved = detail::proved_fall_free(c, table, options, &limit);  // shared by the strata
   // The chains one after the other (each in parallel over its bins), then
   // the strata's solves side by side (each serial).
   std::vector<detail::IntervalChain> chains;
   const auto t0 = std::chrono::steady_clock::now();
-  for (int s = 0; s < strata; ++s) chains.push_back(detail::build_chain(c, table, options, s, proved));
+  StageProgress building(options.progress, "markov: building the chain", static_cast<std::size_t>(strata * options.bins));
+  for (int s = 0; s < strata && !r.timed_out; ++s) {
+    chains.push_back(detail::build_chain(c, table, options, s, proved, &limit, &building));
+    r.timed_out = !chains.back().complete;
+  }
   const auto t1 = std::chrono::steady_clock::now();
+  if (r.timed_out) return unknown(std::move(r), c.limits.speed_max, start);
   std::vector<StratumAnswer> answers(static_cast<std::size_t>(strata));
   detail::parallel_for(answers.size(), options.threads,
                        [&](std::size_t s) { answers[s] = solve_stratum(chains[s], options, r.goal_set); });
@@ -213,7 +239,7 @@ nlohmann::json to_json(const MarkovReport& r) {
     }
     return nlohmann::json{{"lower", lo}, {"estimate", est}, {"upper", hi}};
   };
-  return {{"bins", r.bins},
+  nlohmann::json j = {{"bins", r.bins},
           {"scale", r.scale},
           {"distribution", std::string(to_string(r.distribution))},
           {"speeds", r.speeds},
@@ -221,6 +247,8 @@ nlohmann::json to_json(const MarkovReport& r) {
           {"steps_to_goal", arrays(r.steps_to_goal)},
           {"summary", summary_json(r.mean_steps_to_fall, r.fall_within_horizon_mean, r.fall_per_step_steady)},
           {"seconds", r.seconds}};
+  if (r.timed_out) j["timed_out"] = true;  // the layout otherwise
+  return j;
 }
 
 }  // namespace ipwalk

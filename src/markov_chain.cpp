@@ -438,8 +438,10 @@ ChainRow assemble(std::vector<ChainItem> items, int fall) {
 
 }  // namespace
 
-std::vector<char> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options) {
+std::vector<char> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options,
+                                   const Deadline* deadline) {
   ClosedLoopOptions loop_options;
+  if (deadline) loop_options.deadline = deadline->when();
   const ClosedLoop loop(config, table, loop_options);
   const double smax = config.limits.speed_max;
   const int n = options.bins;
@@ -452,7 +454,7 @@ std::vector<char> proved_fall_free(const Config& config, const ControllerTable& 
 }
 
 IntervalChain build_chain(const Config& config, const ControllerTable& table, const MarkovOptions& options,
-                          int stratum, std::vector<char> proved) {
+                          int stratum, std::vector<char> proved, const Deadline* deadline, StageProgress* progress) {
   const int n = options.bins;
   const double smax = config.limits.speed_max;
   const Disturbance& d = config.disturbance;
@@ -470,7 +472,12 @@ IntervalChain build_chain(const Config& config, const ControllerTable& table, co
   // The verifier's tight enclosure over all of D first: a bin it proves
   // fall-free has no falling sub-box (and needs no halving).
   if (proved.empty()) proved = proved_fall_free(config, table, options);
+  std::atomic<bool> complete{true};
   parallel_for(static_cast<std::size_t>(n), options.threads, [&](std::size_t i) {
+    if (deadline && deadline->passed()) {
+      complete = false;
+      return;
+    }
     std::vector<RawItem> items;
     items.reserve(2048);
     const BinContext c{config, table, options, chain.edges, Interval(chain.edges[i], chain.edges[i + 1]),
@@ -486,7 +493,10 @@ IntervalChain build_chain(const Config& config, const ControllerTable& table, co
     }
     chain.pessimistic[i] = assemble(std::move(pess), n + 1);
     chain.optimistic[i] = assemble(std::move(opt), n + 1);
+    if (progress) progress->done();
   });
+  chain.complete = complete;
+  if (!chain.complete) return chain;
   std::vector<Eigen::Triplet<double>> triplets;
   for (int i = 0; i < n; ++i) {
     double total = 0.0;

@@ -436,6 +436,17 @@ NlpPoint from_wire(const WirePoint& w) {
 /// worker k mod n). A worker that dies leaves its points to the parent.
 std::vector<NlpPoint> solve_all(const Config& config, const std::vector<double>& speeds, double target,
                                 const NlpOptions& options) {
+  const Deadline limit(options.time_limit, "nlp");
+  StageProgress progress(options.progress, "nlp: target " + std::to_string(std::round(target * 1000) / 1000).substr(0, 5) + " rad/s, points solved",
+                         speeds.size());
+  // A point not started before the deadline is not solved.
+  const auto solve = [&](Ipopt::IpoptApplication* app, std::size_t k) {
+    if (!limit.passed()) return solve_with(app, config, speeds[k], target, options);
+    NlpPoint late;
+    late.speed = speeds[k];
+    late.status = "time limit";
+    return late;
+  };
   std::vector<std::optional<NlpPoint>> results(speeds.size());
   const int workers = std::min<int>(detail::resolve_threads(options.processes), static_cast<int>(speeds.size()));
   if (workers > 1) {
@@ -457,7 +468,7 @@ std::vector<NlpPoint> solve_all(const Config& config, const std::vector<double>&
         close(fd[0]);
         Ipopt::SmartPtr<Ipopt::IpoptApplication> app = make_solver(options);
         for (std::size_t k = static_cast<std::size_t>(w); k < speeds.size(); k += static_cast<std::size_t>(workers)) {
-          const WirePoint wire = to_wire(solve_with(Ipopt::GetRawPtr(app), config, speeds[k], target, options));
+          const WirePoint wire = to_wire(solve(Ipopt::GetRawPtr(app), k));
           const auto index = static_cast<std::uint64_t>(k);
           if (write(fd[1], &index, sizeof index) != sizeof index || write(fd[1], &wire, sizeof wire) != sizeof wire) _exit(1);
         }
@@ -472,6 +483,7 @@ std::vector<NlpPoint> solve_all(const Config& config, const std::vector<double>&
       WirePoint wire{};
       while (read(fd, &index, sizeof index) == sizeof index && read(fd, &wire, sizeof wire) == sizeof wire) {
         if (index < results.size()) results[index] = from_wire(wire);
+        progress.done();
       }
       close(fd);
       int status = 0;
@@ -482,7 +494,8 @@ std::vector<NlpPoint> solve_all(const Config& config, const std::vector<double>&
   for (std::size_t k = 0; k < speeds.size(); ++k) {
     if (results[k]) continue;
     if (!Ipopt::IsValid(app)) app = make_solver(options);
-    results[k] = solve_with(Ipopt::GetRawPtr(app), config, speeds[k], target, options);
+    results[k] = solve(Ipopt::GetRawPtr(app), k);
+    progress.done();
   }
   std::vector<NlpPoint> out;
   for (auto& r : results) out.push_back(std::move(*r));

@@ -1,6 +1,7 @@
 #include "ipwalk/robustness.hpp"
 
 #include <chrono>
+#include <limits>
 #include <cmath>
 
 #include "ipwalk/design.hpp"
@@ -49,19 +50,30 @@ CertifiedScale largest_certified_scale(const Config& config, double target, doub
 RobustnessReport robustness(const Config& config, const std::vector<std::pair<std::string, ControllerTable>>& tables,
                             const RobustnessOptions& options) {
   const auto start = std::chrono::steady_clock::now();
+  const Deadline limit(options.time_limit, "robustness");
+  StageProgress progress(options.progress, "robustness: points and targets",
+                         tables.size() * options.scales.size() + options.targets.size());
   RobustnessReport r;
   for (const auto& [name, table] : tables) {
     RobustnessCurve curve{name, {}};
     for (double s : options.scales) {
       MarkovOptions m = options.markov;
       m.scale = s;
+      m.time_limit = limit.seconds_left();
       const MarkovReport x = markov(config, table, m);
       curve.points.push_back({s, x.mean_steps_to_fall, x.fall_within_horizon_mean, x.fall_per_step_steady});
+      progress.done();
     }
     r.tables.push_back(std::move(curve));
   }
-  for (double t : options.targets)
-    r.largest_certified_scale.push_back(largest_certified_scale(config, t, options.scale_max, options.bisection_steps));
+  for (double t : options.targets) {
+    if (limit.passed()) {
+      r.largest_certified_scale.push_back({t, std::numeric_limits<double>::quiet_NaN(), std::nullopt});
+    } else {
+      r.largest_certified_scale.push_back(largest_certified_scale(config, t, options.scale_max, options.bisection_steps));
+    }
+    progress.done();
+  }
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return r;
 }

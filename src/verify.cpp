@@ -187,23 +187,20 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
     throw InputError("verify: --target " + std::to_string(target) + " is outside [0, speed_max = " +
                      std::to_string(config.limits.speed_max) + "]");
   }
-  if (!(options.time_limit >= 0.0 && options.time_limit <= 1e7)) {
-    throw InputError("verify: --time-limit " + std::to_string(options.time_limit) + " must lie in [0, 1e7] seconds");
-  }
   const auto start = std::chrono::steady_clock::now();
-  const auto deadline = options.time_limit > 0.0
-                            ? start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                          std::chrono::duration<double>(options.time_limit))
-                            : std::chrono::steady_clock::time_point::max();
-  const auto late = [&] { return std::chrono::steady_clock::now() > deadline; };
+  const Deadline limit(options.time_limit, "verify");
+  const auto deadline = limit.when();
+  const auto late = [&] { return limit.passed(); };
   ClosedLoopOptions loop_options = options.closed_loop;
   loop_options.deadline = deadline;
   const ClosedLoop closed_loop(config, table, loop_options);
   Cells cells;
   cells.bounds = CellGrid::uniform(0.0, config.limits.speed_max, options.cells).bounds();
   cells.enclosures.resize(static_cast<std::size_t>(options.cells));
+  StageProgress enclosing(options.progress, "verify: enclosing cells", cells.enclosures.size());
   detail::parallel_for(cells.enclosures.size(), options.threads, [&](std::size_t i) {
     if (!late()) cells.enclosures[i] = closed_loop.enclose(cells.bounds[i], cells.bounds[i + 1]);  // else unknown
+    enclosing.done();
   });
   // The goal set's edges, to a finer resolution.
   for (int round = 0; round < options.edge_rounds && options.edge_parts > 1; ++round) {
@@ -223,6 +220,7 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   report.disturbance = config.disturbance;
   report.cells.resize(n);
   std::vector<std::optional<Counterexample>> counterexamples(n);
+  StageProgress searching(options.progress, "verify: searching unproved cells", n);
   detail::parallel_for(n, options.threads, [&](std::size_t i) {
     const CellEnclosure& e = cells.enclosures[i];
     CellResult& cell = report.cells[i];
@@ -245,6 +243,7 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
     const double farthest_next = std::max(std::abs(e.next_lo - target), std::abs(e.next_hi - target));
     const bool next_known = !std::isnan(e.next_lo) && !std::isnan(e.next_hi);  // std::max drops a NaN
     cell.lyapunov_decrease = e.fall_free && next_known && farthest_next < nearest;
+    searching.done();
   });
 
   // Set iteration on the single-control closed loop (the engine's own code).

@@ -345,3 +345,48 @@ TEST(Cli, SizesAreBoundedAndOutputsCheckedFirst) {
 }
 
 }  // namespace
+
+// Progress on stderr on a terminal (a pseudo-terminal from util-linux's
+// `script`), nothing extra when stderr is redirected; the answer on stdout
+// is the same either way.
+TEST(Cli, ProgressOnATerminalOnly) {
+  const std::string args = "verify " + src("grids/ranger-paper.yaml") + " " + src("grids/constant-p6-phi0.3.csv") +
+                           " --target 1.2787 --cells 200";
+  const std::string answer = temp("answer.txt", ""), tty = temp("tty.txt", ""), plain = temp("plain.txt", "");
+  const std::string inner = std::string(IPWALK_CLI) + " " + args + " >" + answer;
+  ASSERT_EQ(std::system(("script -qec '" + inner + "' /dev/null >" + tty + " 2>&1").c_str()) >> 8, 1);
+  std::ifstream tty_in(tty);
+  const std::string shown((std::istreambuf_iterator<char>(tty_in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(shown.find("verify: enclosing cells"), std::string::npos) << shown;
+  EXPECT_NE(shown.find("100 %"), std::string::npos) << shown;
+  EXPECT_NE(shown.find("\r\033[K"), std::string::npos) << "the line is cleared";
+  const CommandResult redirected = run(args + " 2>" + plain);
+  EXPECT_EQ(redirected.code, 1);
+  std::ifstream plain_in(plain), answer_in(answer);
+  const std::string quiet((std::istreambuf_iterator<char>(plain_in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(quiet, "");
+  const std::string on_tty((std::istreambuf_iterator<char>(answer_in)), std::istreambuf_iterator<char>());
+  const auto without_time = [](std::string s) { return s.substr(0, s.find("NOT CERTIFIED")); };
+  EXPECT_EQ(without_time(on_tty), without_time(redirected.output));
+}
+
+// Every long command stops at its time limit with "unknown", never an answer.
+TEST(Cli, TimeLimitsStopWithUnknown) {
+  const std::string config = src("grids/ranger-paper.yaml"), table = src("grids/constant-p6-phi0.3.csv");
+  const CommandResult v = run("verify " + config + " " + table + " --target 1.2787 --time-limit 1e-9");
+  EXPECT_EQ(v.code, 1) << v.output;
+  EXPECT_NE(v.output.find("TIME LIMIT"), std::string::npos) << v.output;
+  const CommandResult m = run("markov " + config + " " + table + " --bins 200 --time-limit 1e-9");
+  EXPECT_EQ(m.code, 1) << m.output;
+  EXPECT_NE(m.output.find("TIME LIMIT"), std::string::npos) << m.output;
+  EXPECT_NE(m.output.find("expected steps to a fall   : [0, inf]"), std::string::npos) << m.output;
+  const std::string out = (std::filesystem::temp_directory_path() / ("ipwalk-cli-nlp-" + std::to_string(::getpid()))).string();
+  const CommandResult n = run("nlp " + config + " --points 20 --time-limit 1e-9 --out " + out);
+  EXPECT_EQ(n.code, 1) << n.output;
+  EXPECT_NE(n.output.find("time limit"), std::string::npos) << n.output;
+  for (const char* command : {"verify", "markov", "nlp", "compare", "robustness"}) {
+    const std::string rest = std::string(command) == "nlp" || std::string(command) == "compare" ? "" : " " + table;
+    const CommandResult bad = run(std::string(command) + " " + config + rest + " --time-limit -1");
+    EXPECT_EQ(bad.code, 2) << command << ": " << bad.output;
+  }
+}

@@ -28,6 +28,7 @@
 #include "ipwalk/verify.hpp"
 #include "ipwalk/version.hpp"
 #include "plot_command.hpp"
+#include "terminal_progress.hpp"
 
 namespace {
 
@@ -192,7 +193,14 @@ struct Args {
   std::string bins = "2000", scale = "1", distribution = "paper";
   std::vector<std::string> tables;
   std::string scales = "1:3:21", robust_bins = "500", robust_out;
+  double time_limit = 0.0;  ///< nlp and robustness: seconds in all (0: none)
+  TerminalProgress* terminal = nullptr;  ///< progress on stderr (a terminal only)
 };
+
+/// Clears the progress line before an answer is printed.
+void progress_done(const Args& a) {
+  if (a.terminal) a.terminal->clear();
+}
 
 /// The JSON of a table or family file, read as strictly as any table
 /// (parse_json: malformed text, duplicate keys, out-of-range numbers are bad
@@ -250,6 +258,7 @@ int run_verify(const Config& config, Args a) {
   if (!a.target) throw InputError(a.table_path + ": --target is required (the table does not carry a target)");
   a.verify.cells = a.cells.value_or(config.verify_cells);
   const VerifyReport report = verify(config, load_table(config, a), *a.target, a.verify);
+  progress_done(a);
   print_verify(a.table_path, report, std::cout);
   if (!a.json_path.empty()) {
     write_json(a.json_path, exported("ipwalk-verify", config, a.config_path,
@@ -282,6 +291,7 @@ double number_option(const std::string& option, const std::string& text, bool in
 }
 
 std::string bound_text(double x, bool probability) {
+  if (std::isnan(x)) return "unknown";
   if (!std::isfinite(x)) return "inf";
   char buf[64];
   std::snprintf(buf, sizeof buf, probability ? "%.3g" : "%.4g", x);
@@ -298,6 +308,8 @@ int run_markov(const Config& config, Args a) {
   check(a.markov);
   a.markov.target = a.target ? a.target : target_of(a.table_path);
   const MarkovReport r = markov(config, load_table(config, a), a.markov);
+  progress_done(a);
+  if (r.timed_out) std::cout << "TIME LIMIT reached: the chain is unfinished, every bound below is unknown\n";
   std::cout << "markov " << a.table_path << ": " << r.bins << " bins, scale " << r.scale << ", distribution "
             << to_string(r.distribution) << ", goal set " << range_text(r.goal_set) << "\n";
   const auto row = [&](const char* what, const MarkovBounds& b, bool probability) {
@@ -317,7 +329,7 @@ int run_markov(const Config& config, Args a) {
                                       {"distribution", to_string(a.markov.distribution)}},
                                      to_json(r)));
   }
-  return 0;
+  return r.timed_out ? 1 : 0;
 }
 
 int run_robustness(const Config& config, Args a) {
@@ -330,12 +342,15 @@ int run_robustness(const Config& config, Args a) {
   o.markov.distribution = markov_distribution_from_string(a.distribution);
   check(o.markov);
   o.targets = a.targets.empty() ? config.targets : a.targets;
+  o.time_limit = a.time_limit;
+  o.progress = a.markov.progress;
   std::vector<std::pair<std::string, ControllerTable>> tables;
   for (const std::string& path : a.tables) {
     a.table_path = path;
     tables.emplace_back(path, load_table(config, a));
   }
   const RobustnessReport r = robustness(config, tables, o);
+  progress_done(a);
   for (const RobustnessCurve& c : r.tables) {
     std::cout << "robustness " << c.table << " (" << o.markov.bins << " bins, proved [lower, upper] (estimate)):\n"
               << "| scale | mean steps to a fall | fall within 1000 steps |\n|---|---|---|\n";
@@ -347,7 +362,8 @@ int run_robustness(const Config& config, Args a) {
                 << bound_text(p.fall_within_1000_steps.estimate, true) << ") |\n";
   }
   for (const CertifiedScale& s : r.largest_certified_scale) {
-    std::cout << "target " << fixed(s.target) << ": largest certified scale " << fixed(s.scale, 3) << "\n";
+    std::cout << "target " << fixed(s.target) << ": largest certified scale "
+              << (std::isnan(s.scale) ? std::string("unknown (time limit)") : fixed(s.scale, 3)) << "\n";
     if (s.table && !a.robust_out.empty()) {
       std::filesystem::create_directories(a.robust_out);
       const std::string path = a.robust_out + "/" + config.name + "-w" + fixed(s.target) + "-scale" + fixed(s.scale, 3) + ".csv";
@@ -362,7 +378,12 @@ int run_robustness(const Config& config, Args a) {
                                       {"distribution", to_string(o.markov.distribution)}},
                                      to_json(r)));
   }
-  return 0;
+  // "Unknown" (the time limit came first) is not an answer.
+  bool unknown = false;
+  for (const RobustnessCurve& c : r.tables)
+    for (const RobustnessPoint& p : c.points) unknown = unknown || std::isnan(p.mean_steps_to_fall.estimate);
+  for (const CertifiedScale& s : r.largest_certified_scale) unknown = unknown || std::isnan(s.scale);
+  return unknown ? 1 : 0;
 }
 
 /// --max-steps: a positive count or "none".
@@ -561,7 +582,9 @@ int run_verify_family(const Config& config, const Args& a, const nlohmann::json&
 int run_limits(const Config& config, const Args& a) {
   LimitsOptions o;
   o.threads = a.design.threads;
+  o.progress = a.verify.progress;
   const LimitsReport report = limits(config, a.targets, o);
+  progress_done(a);
   print_limits(report, std::cout);
   if (!a.json_path.empty()) {
     write_json(a.json_path, exported("ipwalk-limits", config, a.config_path, {{"targets", a.targets}}, to_json(report)));
@@ -583,8 +606,12 @@ int run_nlp(const Config& config, const Args& a) {
   bool same_speeds = true;
   std::cout << "| controller | target (rad/s) | points solved | restarts | ms per point | seconds |\n"
             << "|---|---|---|---|---|---|\n";
+  const Deadline limit(a.time_limit, "nlp");
   for (double t : config.targets) {
-    const NlpTable nlp = design_nlp(config, t, n, a.nlp);
+    NlpOptions options = a.nlp;
+    options.time_limit = limit.seconds_left();
+    const NlpTable nlp = design_nlp(config, t, n, options);
+    progress_done(a);
     total += nlp.seconds;
     int ok = 0, again = 0;
     for (const NlpPoint& p : nlp.points) {
@@ -607,7 +634,9 @@ int run_nlp(const Config& config, const Args& a) {
               << " | " << fixed(1e3 * nlp.seconds / static_cast<double>(nlp.points.size()), 1) << " | "
               << fixed(nlp.seconds, 3) << " |\n";
     for (const NlpPoint& p : nlp.points) {
-      if (!p.solved) {
+      if (!p.solved && p.attempts == 0) {
+        std::cout << "NOT SOLVED: " << nlp.name << " at omega " << fixed(p.speed, 4) << ": " << p.status << "\n";
+      } else if (!p.solved) {
         std::cout << "FAILED: " << nlp.name << " at omega " << fixed(p.speed, 4) << ": Ipopt " << p.status << " after "
                   << p.attempts << " starts\n";
       }
@@ -652,6 +681,7 @@ int run_compare(const Config& config, const Args& a) {
   }
   const std::vector<TargetComparison> result =
       compare(config, a.compare, extra, std::filesystem::path(a.extra_table).filename().string());
+  progress_done(a);
   for (const TargetComparison& c : result) std::cout << to_markdown(c) << "\n";
   if (!a.json_path.empty()) {
     write_json(a.json_path, exported("ipwalk-compare", config, a.config_path,
@@ -746,6 +776,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"csv", "mat"}));
   nlp_cmd->add_option("--processes", a.nlp.processes, "worker processes (0 = one per core; MUMPS is not thread-safe)")
       ->check(kThreadRange);
+  nlp_cmd->add_option("--time-limit", a.time_limit, "stop after this many seconds in all; points not started are not "
+                      "solved (0 = none)")->check(CLI::Range(0.0, 1e7));
 
   auto* check_cmd = app.add_subcommand("paper-check", "The paper's own (sampling) verification of a table's grid points");
   config_arg(check_cmd);
@@ -763,6 +795,9 @@ int main(int argc, char** argv) {
   compare_cmd->add_option("--seed", a.compare.simulate.seed, "Monte Carlo seed")->check(kSeed);
   compare_cmd->add_option("--table", a.extra_table, "a third table to compare (.csv, .json, .mat)")->check(CLI::ExistingFile);
   compare_cmd->add_option("--threads", a.compare.threads, "threads (0 = all cores)")->check(kThreadRange);
+  compare_cmd->add_option("--time-limit", a.compare.time_limit,
+                          "stop after this many seconds in all; what was not finished is unknown: not certified, not "
+                          "solved, not run (0 = none)")->check(CLI::Range(0.0, 1e7));
 
   auto* markov_cmd = app.add_subcommand("markov", "Proved bounds on the fall rate from an interval Markov chain");
   config_arg(markov_cmd);
@@ -778,6 +813,9 @@ int main(int argc, char** argv) {
   markov_cmd->add_option("--push-pieces", a.markov.push_error_pieces, "grid of the push-off error dp (default 12)");
   markov_cmd->add_option("--refine-depth", a.markov.refine_depth, "halvings of undecided sub-boxes (default 3)");
   markov_cmd->add_option("--json", a.json_path, "write the bounds as JSON");
+  markov_cmd->add_option("--time-limit", a.markov.time_limit,
+                         "stop after this many seconds; an unfinished chain has unknown bounds, exit 1 (0 = none)")
+      ->check(CLI::Range(0.0, 1e7));
 
   auto* robust_cmd = app.add_subcommand(
       "robustness", "Fall-rate bounds against the disturbance scale, and the largest certified scale per target");
@@ -789,6 +827,9 @@ int main(int argc, char** argv) {
   robust_cmd->add_option("--target", a.targets, "targets of the largest certified scale (default: the config's)");
   robust_cmd->add_option("--out", a.robust_out, "write the certified controller at each largest scale here (.csv)");
   robust_cmd->add_option("--json", a.json_path, "write the curves as JSON");
+  robust_cmd->add_option("--time-limit", a.time_limit,
+                         "stop after this many seconds in all; unfinished points have unknown bounds and targets an "
+                         "unknown scale (0 = none)")->check(CLI::Range(0.0, 1e7));
 
   if (argc >= 2 && argv[1][0] != '-') {
     std::string names;
@@ -821,6 +862,9 @@ int main(int argc, char** argv) {
     if (plot_cmd->parsed()) return run_plot(*plot_cmd);  // needs no config
     if (!a.json_path.empty()) check_output_file(a.json_path, "--json");
     const Config config = load_config(a.config_path);
+    TerminalProgress terminal;
+    a.terminal = &terminal;
+    a.verify.progress = a.markov.progress = a.nlp.progress = a.compare.progress = terminal.report();
     if (verify_cmd->parsed()) return run_verify(config, a);
     if (sim_cmd->parsed()) return run_simulate(config, a);
     // Each command its own default folder: nothing overwrites another's files.

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "ipwalk/model.hpp"
+#include "ipwalk/progress.hpp"
 #include "ipwalk/simulate.hpp"
 #include "ipwalk/table.hpp"
 #include "ipwalk/verify.hpp"
@@ -41,6 +42,11 @@ struct CompareOptions {
   SimulateOptions simulate;  ///< the paper's protocol by default (10^3 x 10^3)
   int threads = 0;
   int points = 0;  ///< nodes of the NLP tables (0: the config's table_points)
+  /// Seconds in all (0: none). Past it each part stops with "unknown": a
+  /// verification not finished is not certified, NLP points not started are
+  /// not solved, Monte Carlo runs not started are not run.
+  double time_limit = 0.0;
+  ProgressReport progress;  ///< told each part's share done (empty: none)
 };
 
 /// Measures a table on the common scale.

@@ -65,6 +65,7 @@
 
 #include "ipwalk/interval.hpp"
 #include "ipwalk/model.hpp"
+#include "ipwalk/progress.hpp"
 #include "ipwalk/table.hpp"
 
 namespace ipwalk {
@@ -87,6 +88,10 @@ struct MarkovOptions {
   std::optional<Range> goal_set;   ///< the goal set of steps_to_goal; if unset and `target` is set:
   std::optional<double> target;    ///< ... verify's goal set of the table at S = 1 for this target
   int threads = 0;                 ///< 0 = all cores; the result does not depend on it
+  /// Seconds (0: none). Past it the chain is left unfinished and every bound
+  /// is reported unknown: [0, inf] steps, [0, 1] probabilities.
+  double time_limit = 0.0;
+  ProgressReport progress;         ///< told each stage's share done (empty: none)
   static constexpr int kMaxBins = 100000;
 };
 
@@ -110,6 +115,7 @@ struct MarkovReport {
   MarkovBounds mean_steps_to_fall, mean_steps_to_goal, fall_within_horizon_mean, fall_per_step_steady;
   std::optional<Range> goal_set;
   double chain_seconds = 0.0, solve_seconds = 0.0, seconds = 0.0;
+  bool timed_out = false;  ///< the time limit left the chain unfinished: every bound unknown
 };
 
 MarkovReport markov(const Config& config, const ControllerTable& table, const MarkovOptions& options = {});

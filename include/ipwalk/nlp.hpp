@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "ipwalk/model.hpp"
+#include "ipwalk/progress.hpp"
 #include "ipwalk/table.hpp"
 
 namespace ipwalk {
@@ -48,6 +49,10 @@ struct NlpOptions {
   /// (step_angle_max, push_off_max): the first, then restarts.
   std::vector<std::array<double, 2>> starts = {{0.5, 0.5}, {0.25, 0.25}, {0.75, 0.75}, {0.75, 0.25}, {0.25, 0.75},
                                                {0.5, 0.1}, {0.5, 0.9}};
+  /// Seconds for a table (0: none). Points not started by then are not
+  /// solved (status "time limit").
+  double time_limit = 0.0;
+  ProgressReport progress;  ///< told the share of a table's points solved (empty: none)
 };
 
 /// Result of one grid point.

@@ -26,6 +26,10 @@ struct RobustnessOptions {
   std::vector<double> targets;     ///< largest certified scale per target (empty: none)
   double scale_max = 4.0;          ///< bisection over [0, scale_max]
   int bisection_steps = 8;         ///< halvings of the bracket
+  /// Seconds in all (0: none). Past it a chain not finished has unknown
+  /// bounds and a target not yet bisected an unknown scale (NaN).
+  double time_limit = 0.0;
+  ProgressReport progress;         ///< told the share of points and targets done (empty: none)
 };
 
 struct RobustnessPoint {
@@ -40,7 +44,7 @@ struct RobustnessCurve {
 
 /// The largest scale found at which design certifies a controller for the
 /// target (any finite worst-case step count), and that controller; scale 0
-/// and no table where none was certified.
+/// and no table where none was certified; NaN where the time limit came first.
 struct CertifiedScale {
   double target = 0.0;
   double scale = 0.0;

@@ -37,6 +37,7 @@ struct IntervalChain {
   std::vector<ChainRow> pessimistic, optimistic;
   /// Midpoint chain: bins x (bins + 2) probabilities (columns: bins, exit, fall).
   Eigen::SparseMatrix<double, Eigen::RowMajor> estimate;
+  bool complete = true;  ///< false: the deadline passed before every bin was built
   int exit_state() const { return bins; }
   int fall_state() const { return bins + 1; }
 };
@@ -44,12 +45,17 @@ struct IntervalChain {
 /// Per bin of `options.bins`: true where the verifier's closed-loop
 /// enclosure (closed_loop.hpp) proves every step from the bin over all of D
 /// fall-free. `config` is scaled.
-std::vector<char> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options);
+/// Past `deadline` (if given) bins are left unproved.
+std::vector<char> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options,
+                                   const Deadline* deadline = nullptr);
 
 /// The chain of stratum `stratum` (0 under `uniform`). `config` is scaled;
-/// `proved` from proved_fall_free (empty: computed here).
+/// `proved` from proved_fall_free (empty: computed here). Past `deadline`
+/// (if given) bins are left out and the chain is not `complete`; each bin
+/// done is told to `progress`.
 IntervalChain build_chain(const Config& config, const ControllerTable& table, const MarkovOptions& options,
-                          int stratum, std::vector<char> proved = {});
+                          int stratum, std::vector<char> proved = {}, const Deadline* deadline = nullptr,
+                          StageProgress* progress = nullptr);
 
 enum class Sense { min, max };
 
