@@ -168,7 +168,13 @@ void bind_table(py::module_& m) {
         py::arg("table"), py::arg("symbol"), py::arg("comment"), "A dependency-free C99 header with <symbol>_control().");
   m.def("write_text", &write_text, py::arg("path"), py::arg("text"));
   m.def("write_mat", [](const std::string& path, const ControllerTable& t, double target) {
-        write_mat(path, MatTables{t.speeds(), {target}, {t.push_off()}, {t.step_angle()}}); },
+        MatTables mat;
+        mat.speeds = t.speeds();
+        mat.targets = {target};
+        mat.push_off = {t.push_off()};
+        mat.step_angle = {t.step_angle()};
+        write_mat(path, mat);
+      },
         py::arg("path"), py::arg("table"), py::arg("target"), "A .mat file in the paper's layout (struct C).");
 }
 

@@ -682,6 +682,46 @@ MatTables read_mat(const std::string& path) {
   return out;
 }
 
+namespace {
+
+/// A JSON value as a MATLAB value: object -> struct, number -> double, array
+/// of numbers (null: NaN) -> row vector, string -> char; null for anything
+/// else (left out).
+matvar_t* mat_of_json(const nlohmann::json& j, const std::string& path) {
+  std::size_t dims[2] = {1, 1};
+  if (j.is_number()) {
+    double x = j.get<double>();
+    return Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, &x, 0);
+  }
+  if (j.is_string()) {
+    std::string text = j.get<std::string>();
+    dims[1] = text.size();
+    return Mat_VarCreate(nullptr, MAT_C_CHAR, MAT_T_UINT8, 2, dims, text.data(), 0);
+  }
+  if (j.is_array()) {
+    std::vector<double> row;
+    for (const nlohmann::json& x : j) {
+      if (!x.is_number() && !x.is_null()) return nullptr;
+      row.push_back(x.is_number() ? x.get<double>() : std::numeric_limits<double>::quiet_NaN());
+    }
+    dims[1] = row.size();
+    return Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, row.data(), 0);
+  }
+  if (!j.is_object()) return nullptr;
+  std::vector<std::string> names;
+  for (auto it = j.begin(); it != j.end(); ++it) names.push_back(it.key());
+  std::vector<const char*> fields;
+  for (const std::string& n : names) fields.push_back(n.c_str());
+  matvar_t* s = Mat_VarCreateStruct(nullptr, 2, dims, fields.data(), static_cast<unsigned>(fields.size()));
+  if (!s) throw InputError(path + ": cannot build a MATLAB struct");
+  for (const std::string& n : names) {
+    if (matvar_t* v = mat_of_json(j[n], path)) Mat_VarSetStructFieldByName(s, n.c_str(), 0, v);
+  }
+  return s;
+}
+
+}  // namespace
+
 void write_mat(const std::string& path, const MatTables& t) {
   const std::size_t n = t.speeds.size(), k = t.targets.size();
   if (t.push_off.size() != k || t.step_angle.size() != k) throw InputError(path + ": p and phi need one column per target");
@@ -695,9 +735,11 @@ void write_mat(const std::string& path, const MatTables& t) {
   }
   MatFile file{Mat_CreateVer(path.c_str(), nullptr, MAT_FT_MAT5)};
   if (!file.handle) throw InputError(path + ": cannot create MATLAB file");
-  const char* fields[] = {"wMeasured", "wTarget", "p", "phi"};
+  std::vector<const char*> fields = {"wMeasured", "wTarget", "p", "phi"};
+  if (!t.config.is_null()) fields.push_back("config");
+  if (!t.stability.is_null()) fields.push_back("stability");
   std::size_t struct_dims[2] = {1, 1};
-  MatVar c{Mat_VarCreateStruct("C", 2, struct_dims, fields, 4)};
+  MatVar c{Mat_VarCreateStruct("C", 2, struct_dims, fields.data(), static_cast<unsigned>(fields.size()))};
   const auto add = [&](const char* name, std::vector<double> data, std::size_t rows, std::size_t cols) {
     std::size_t dims[2] = {rows, cols};
     // MAT_F_DONT_COPY_DATA would alias our buffer; let matio copy it.
@@ -708,6 +750,8 @@ void write_mat(const std::string& path, const MatTables& t) {
   add("wTarget", t.targets, 1, k);
   add("p", p, n, k);
   add("phi", phi, n, k);
+  if (!t.config.is_null()) Mat_VarSetStructFieldByName(c.var, "config", 0, mat_of_json(t.config, path));
+  if (!t.stability.is_null()) Mat_VarSetStructFieldByName(c.var, "stability", 0, mat_of_json(t.stability, path));
   if (Mat_VarWrite(file.handle, c.var, MAT_COMPRESSION_NONE) != 0) throw InputError(path + ": writing struct C failed");
 }
 

@@ -175,6 +175,50 @@ TEST_F(MatFiles, RoundTripIsIdentical) {
   }
 }
 
+// The authors' C also carries the parameters and the stability bounds: the
+// config as a nested struct (C.config.walker.mass ...) and C.stability's
+// per-target rows, read here with matio itself; read_mat still reads the
+// four table fields.
+TEST_F(MatFiles, ConfigAndStabilityAreWrittenAsStructs) {
+  const Config config = load_config(std::string(IPWALK_SOURCE_DIR) + "/grids/ranger-paper.yaml");
+  MatTables t;
+  t.speeds = {0.0, 1.0, 2.5573423705088847};
+  t.targets = {1.2786711852544423};
+  t.push_off = {{12.0, 6.0, 0.0}};
+  t.step_angle = {{0.4, 0.3, 0.2}};
+  t.config = to_json(config);
+  t.stability = {{"method", "test"}, {"goalSetLower", {1.1}}, {"goalSetUpper", {1.5}}, {"maxStepsToGoal", {nullptr}}};
+  const std::string file = path("config.mat");
+  write_mat(file, t);
+  EXPECT_EQ(read_mat(file).push_off, t.push_off);
+  mat_t* mat = Mat_Open(file.c_str(), MAT_ACC_RDONLY);
+  ASSERT_NE(mat, nullptr);
+  matvar_t* c = Mat_VarRead(mat, "C");
+  ASSERT_NE(c, nullptr);
+  const auto number = [&](matvar_t* parent, const char* name) {
+    matvar_t* v = parent ? Mat_VarGetStructFieldByName(parent, name, 0) : nullptr;
+    EXPECT_NE(v, nullptr) << name;
+    return v && v->class_type == MAT_C_DOUBLE ? static_cast<const double*>(v->data)[0] : -1.0;
+  };
+  matvar_t* cfg = Mat_VarGetStructFieldByName(c, "config", 0);
+  ASSERT_NE(cfg, nullptr);
+  EXPECT_EQ(number(Mat_VarGetStructFieldByName(cfg, "walker", 0), "mass"), config.walker.mass);
+  EXPECT_EQ(number(Mat_VarGetStructFieldByName(cfg, "disturbance", 0), "push_off"), config.disturbance.push_off);
+  matvar_t* targets = Mat_VarGetStructFieldByName(cfg, "targets", 0);
+  ASSERT_NE(targets, nullptr);
+  EXPECT_EQ(targets->dims[1], config.targets.size());
+  matvar_t* stability = Mat_VarGetStructFieldByName(c, "stability", 0);
+  ASSERT_NE(stability, nullptr);
+  EXPECT_EQ(number(stability, "goalSetLower"), 1.1);
+  EXPECT_EQ(number(stability, "goalSetUpper"), 1.5);
+  EXPECT_TRUE(std::isnan(number(stability, "maxStepsToGoal"))) << "null is NaN";
+  matvar_t* method = Mat_VarGetStructFieldByName(stability, "method", 0);
+  ASSERT_NE(method, nullptr);
+  EXPECT_EQ(method->class_type, MAT_C_CHAR);
+  Mat_VarFree(c);
+  Mat_Close(mat);
+}
+
 /// Writes a .mat file with matio directly, to make malformed layouts.
 void write_raw(const std::string& file, const std::vector<std::pair<std::string, std::vector<std::size_t>>>& fields,
                bool as_struct = true) {

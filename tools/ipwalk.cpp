@@ -465,6 +465,23 @@ void check_output_file(const std::string& path, const std::string& option) {
   if (access(folder.c_str(), W_OK) != 0) throw InputError(option + " " + path + ": the folder is not writable");
 }
 
+/// The .mat's C.stability: per target (one column each) the goal set's
+/// bounds (NaN: none), the worst-case steps into it (NaN: none), whether it
+/// is certified, and how the goal sets were found.
+nlohmann::json mat_stability(const std::string& method, const std::vector<std::optional<Range>>& goal_sets,
+                             const std::vector<std::optional<int>>& steps, const std::vector<bool>& certified) {
+  nlohmann::json lower = nlohmann::json::array(), upper = nlohmann::json::array(), worst = nlohmann::json::array(),
+                 proved = nlohmann::json::array();
+  for (std::size_t k = 0; k < goal_sets.size(); ++k) {
+    lower.push_back(goal_sets[k] ? nlohmann::json((*goal_sets[k])[0]) : nlohmann::json());
+    upper.push_back(goal_sets[k] ? nlohmann::json((*goal_sets[k])[1]) : nlohmann::json());
+    worst.push_back(steps[k] ? nlohmann::json(*steps[k]) : nlohmann::json());
+    proved.push_back(certified[k] ? 1 : 0);
+  }
+  return {{"method", method}, {"goalSetLower", lower}, {"goalSetUpper", upper}, {"maxStepsToGoal", worst},
+          {"certified", proved}};
+}
+
 int run_design(const Config& config, Args a) {
   a.design.max_steps = parse_max_steps(a.max_steps);
   prepare_out_dir(a.out_dir);
@@ -489,7 +506,15 @@ int run_design(const Config& config, Args a) {
                                                   " by ipwalk over the disturbance box of " + a.config_path,
                                               header_defines(c, config)));
     if (a.format == "mat") {
-      write_mat(stem + ".mat", MatTables{c.table->speeds(), {c.target}, {c.table->push_off()}, {c.table->step_angle()}});
+      MatTables mat;
+      mat.speeds = c.table->speeds();
+      mat.targets = {c.target};
+      mat.push_off = {c.table->push_off()};
+      mat.step_angle = {c.table->step_angle()};
+      mat.config = to_json(config);
+      mat.stability = mat_stability("ipwalk verify (proved over D)", {c.certificate.goal_set},
+                                    {c.certificate.max_steps_to_goal}, {c.certified()});
+      write_mat(stem + ".mat", mat);
     }
     ++written;
   }
@@ -554,7 +579,20 @@ int run_family(const Config& config, const Args& a) {
   write_text((dir / "family.csv").string(), family_to_csv(f));
   write_text((dir / "family-switching.csv").string(), switching_to_csv(f));
   write_text((dir / "family.h").string(), family_to_c_header(f, c_symbol(config.name + "_family")));
-  if (a.format == "mat") write_mat((dir / "family.mat").string(), family_to_mat(f));
+  if (a.format == "mat") {
+    MatTables mat = family_to_mat(f);
+    mat.config = to_json(config);
+    std::vector<std::optional<Range>> goals;
+    std::vector<std::optional<int>> steps;
+    std::vector<bool> certified;
+    for (const FamilyMember& m : f.members) {
+      goals.push_back(m.design.certificate.goal_set);
+      steps.push_back(m.design.certificate.max_steps_to_goal);
+      certified.push_back(m.design.certified());
+    }
+    mat.stability = mat_stability("ipwalk verify (proved over D)", goals, steps, certified);
+    write_mat((dir / "family.mat").string(), mat);
+  }
   print_family(f, std::cout);
   std::cout << "wrote family.json, family.csv, family-switching.csv, family.h" << (a.format == "mat" ? ", family.mat" : "")
             << " to " << a.out_dir << "\n";
@@ -603,6 +641,7 @@ int run_nlp(const Config& config, const Args& a) {
   double total = 0.0;
   int solved = 0, all = 0, restarted = 0;
   MatTables mat;
+  std::vector<std::optional<Range>> paper_goals;
   bool same_speeds = true;
   std::cout << "| controller | target (rad/s) | points solved | restarts | ms per point | seconds |\n"
             << "|---|---|---|---|---|---|\n";
@@ -628,6 +667,7 @@ int run_nlp(const Config& config, const Args& a) {
       mat.targets.push_back(t);
       mat.push_off.push_back(table->push_off());
       mat.step_angle.push_back(table->step_angle());
+      if (a.format == "mat") paper_goals.push_back(paper_check(config, *table, t).goal_set);
     }
     tables.push_back(nlp);
     std::cout << "| " << nlp.name << " | " << fixed(t) << " | " << ok << " / " << nlp.points.size() << " | " << again
@@ -644,6 +684,10 @@ int run_nlp(const Config& config, const Args& a) {
   }
   if (a.format == "mat") {
     if (!same_speeds) throw InputError("nlp: --format mat needs every target's table on the same speeds (some points failed)");
+    mat.config = to_json(config);
+    mat.stability = mat_stability("the paper's check (sampled at the grid points, eq. 17): not a proof", paper_goals,
+                                  std::vector<std::optional<int>>(paper_goals.size()),
+                                  std::vector<bool>(paper_goals.size(), false));
     write_mat((std::filesystem::path(a.out_dir) / (config.name + "-nlp.mat")).string(), mat);
   }
   write_json((std::filesystem::path(a.out_dir) / "report.json").string(),

@@ -61,6 +61,13 @@ struct MatTables {
   std::vector<double> targets;          ///< wTarget
   std::vector<std::vector<double>> push_off;    ///< [target][node]
   std::vector<std::vector<double>> step_angle;  ///< [target][node]
+  /// Written as C.config when not null (the authors' C carries the
+  /// parameters): an object becomes a struct, a number a double, an array of
+  /// numbers a row vector, a string a char array. Not read back.
+  nlohmann::json config;
+  /// Written as C.stability when not null, the same way (one entry per
+  /// target: the goal-set bounds, worst-case steps, how they were found).
+  nlohmann::json stability;
 };
 MatTables read_mat(const std::string& path);
 void write_mat(const std::string& path, const MatTables& tables);
