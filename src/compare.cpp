@@ -1,5 +1,6 @@
 #include "ipwalk/compare.hpp"
 
+#include <cmath>
 #include <cstdio>
 #include <sstream>
 
@@ -33,6 +34,17 @@ MethodMeasure measure(const Config& config, const ControllerTable& table, double
   m.mc_falls = sim.falls;
   m.mc_steps = sim.steps;
   m.paper_goal_set = paper_check(config, table, target).goal_set;
+  if (options.markov_bins > 0) {
+    MarkovOptions chain;
+    chain.bins = options.markov_bins;
+    chain.goal_set = r.goal_set ? r.goal_set : m.paper_goal_set;  // the certified one, else the paper's
+    chain.threads = options.threads;
+    chain.time_limit = limit.seconds_left();
+    chain.progress = options.progress;
+    const MarkovReport x = markov(config, table, chain);
+    m.steps_to_fall = x.mean_steps_to_fall;
+    if (chain.goal_set) m.steps_to_goal = x.mean_steps_to_goal;
+  }
   return m;
 }
 
@@ -109,7 +121,9 @@ nlohmann::json to_json(const TargetComparison& c) {
                          {"mc_falls", m.mc_falls},
                          {"mc_steps", m.mc_steps},
                          {"design_seconds", m.design_seconds},
-                         {"paper_goal_set", range(m.paper_goal_set)}};
+                         {"paper_goal_set", range(m.paper_goal_set)},
+                         {"steps_to_fall", m.steps_to_fall ? to_json(*m.steps_to_fall) : nlohmann::json()},
+                         {"steps_to_goal", m.steps_to_goal ? to_json(*m.steps_to_goal) : nlohmann::json()}};
     if (!m.available) mj["available"] = false;
     if (!m.note.empty()) mj["note"] = m.note;
     const std::string key = m.method == "engine" ? "engine" : m.method == "NLP" ? "nlp" : "table";
@@ -154,6 +168,15 @@ std::string to_markdown(const TargetComparison& c) {
   row("falls in the Monte Carlo test", [](const MethodMeasure& m) {
     return std::to_string(m.mc_falls) + " in " + std::to_string(m.mc_steps) + " steps";
   });
+  const auto bounds = [&](const std::optional<MarkovBounds>& b) {
+    if (!b) return std::string("n/a");
+    const auto number = [&](double x) { return std::isnan(x) ? std::string("unknown") : std::isinf(x) ? std::string("inf") : fmt("%.4g", x); };
+    return "[" + number(b->lower) + ", " + number(b->upper) + "] (" + number(b->estimate) + ")";
+  };
+  row("expected steps between falls, proved [lower, upper] (estimate)",
+      [&](const MethodMeasure& m) { return bounds(m.steps_to_fall); });
+  row("expected steps to the goal set, proved [lower, upper] (estimate)",
+      [&](const MethodMeasure& m) { return bounds(m.steps_to_goal); });
   row("design time (s)", [&](const MethodMeasure& m) { return fmt("%.3f", m.design_seconds); });
   row("paper's sampled goal set (not a proof)", [&](const MethodMeasure& m) {
     return m.paper_goal_set ? "[" + fmt("%.3f", (*m.paper_goal_set)[0]) + ", " + fmt("%.3f", (*m.paper_goal_set)[1]) + "]"

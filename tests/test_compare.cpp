@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
+
 #include "fixtures.hpp"
 
 namespace ipwalk {
@@ -15,6 +18,7 @@ TEST(Compare, MeasuresEveryMethodOnTheSameScale) {
   c.table_points = 12;
   CompareOptions o;
   o.simulate = {100, 200, 1, 0};
+  o.markov_bins = 100;
   const ControllerTable constant = testing::constant_table(c, 6.0, 0.3);
   const auto result = compare(c, o, {constant}, "constant.csv");
   ASSERT_EQ(result.size(), 1u);
@@ -27,13 +31,27 @@ TEST(Compare, MeasuresEveryMethodOnTheSameScale) {
   EXPECT_EQ(t.methods[0].mc_falls, 0);
   EXPECT_FALSE(t.methods[2].certified);
   EXPECT_GT(t.methods[2].fails_fraction, 0.0);
+  // The chain's bounds: a certified table cannot fall (infinite expected
+  // steps, proved); the constant table never falls from its viable set
+  // either (infinite mean), but surely falls below it (a positive chance).
+  ASSERT_TRUE(t.methods[0].steps_to_fall && t.methods[2].steps_to_fall && t.methods[0].steps_to_goal);
+  EXPECT_EQ(t.methods[0].steps_to_fall->lower, std::numeric_limits<double>::infinity());
+  for (const MethodMeasure& m : t.methods) {
+    if (!m.steps_to_fall) continue;
+    EXPECT_LE(m.steps_to_fall->lower, m.steps_to_fall->upper) << m.method;
+    if (m.steps_to_goal) {
+      EXPECT_LE(m.steps_to_goal->lower, m.steps_to_goal->upper) << m.method;
+    }
+  }
+  EXPECT_GE(t.methods[0].steps_to_goal->lower, 0.0);
   for (const MethodMeasure& m : t.methods) {
     EXPECT_NEAR(m.safe_fraction + m.fails_fraction + m.unknown_fraction, 1.0, 1e-12);
   }
   const nlohmann::json j = to_json(t);
   for (const char* side : {"engine", "nlp", "table"})
     for (const char* key : {"certified", "safe_fraction", "fails_fraction", "unknown_fraction", "goal_set", "goal_set_width",
-                            "max_steps_to_goal", "mc_falls", "mc_steps", "design_seconds"})
+                            "max_steps_to_goal", "mc_falls", "mc_steps", "design_seconds", "steps_to_fall",
+                            "steps_to_goal"})
       EXPECT_TRUE(j[side].contains(key)) << side << "." << key;
   const std::string md = to_markdown(t);
   EXPECT_NE(md.find("| certified over all of `[0, speed_max]` | yes |"), std::string::npos) << md;

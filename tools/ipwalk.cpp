@@ -730,7 +730,8 @@ int run_compare(const Config& config, const Args& a) {
   if (!a.json_path.empty()) {
     write_json(a.json_path, exported("ipwalk-compare", config, a.config_path,
                                      {{"runs", a.compare.simulate.runs}, {"steps", a.compare.simulate.steps},
-                                      {"seed", a.compare.simulate.seed}, {"table", a.extra_table}},
+                                      {"seed", a.compare.simulate.seed}, {"table", a.extra_table},
+                                      {"markov_bins", a.compare.markov_bins}},
                                      to_json(result, a.config_path)));
   }
   return 0;
@@ -839,6 +840,8 @@ int main(int argc, char** argv) {
   compare_cmd->add_option("--seed", a.compare.simulate.seed, "Monte Carlo seed")->check(kSeed);
   compare_cmd->add_option("--table", a.extra_table, "a third table to compare (.csv, .json, .mat)")->check(CLI::ExistingFile);
   compare_cmd->add_option("--threads", a.compare.threads, "threads (0 = all cores)")->check(kThreadRange);
+  compare_cmd->add_option("--markov-bins", a.compare.markov_bins,
+                          "bins of the proved fall-rate bounds (interval Markov chain; 0 = none)")->check(CLI::Range(0, 100000));
   compare_cmd->add_option("--time-limit", a.compare.time_limit,
                           "stop after this many seconds in all; what was not finished is unknown: not certified, not "
                           "solved, not run (0 = none)")->check(CLI::Range(0.0, 1e7));

@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "ipwalk/markov.hpp"
 #include "ipwalk/model.hpp"
 #include "ipwalk/progress.hpp"
 #include "ipwalk/simulate.hpp"
@@ -30,6 +31,9 @@ struct MethodMeasure {
   long long mc_steps = 0;
   double design_seconds = 0.0;
   std::optional<Range> paper_goal_set;  ///< the paper's own (sampling) check of the table
+  /// The interval Markov chain's proved bounds (and estimate), a start speed
+  /// uniform on [0, speed_max]: expected steps to a fall, and to the goal set.
+  std::optional<MarkovBounds> steps_to_fall, steps_to_goal;
 };
 
 struct TargetComparison {
@@ -42,6 +46,7 @@ struct CompareOptions {
   SimulateOptions simulate;  ///< the paper's protocol by default (10^3 x 10^3)
   int threads = 0;
   int points = 0;  ///< nodes of the NLP tables (0: the config's table_points)
+  int markov_bins = 500;  ///< bins of the Markov chain's bounds (0: no chain)
   /// Seconds in all (0: none). Past it each part stops with "unknown": a
   /// verification not finished is not certified, NLP points not started are
   /// not solved, Monte Carlo runs not started are not run.
