@@ -9,6 +9,8 @@ namespace ipwalk {
 namespace {
 
 using R = OutwardRounding;
+
+
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
 /// The index just past the run of table segments from cuts[i] that can be
@@ -42,10 +44,9 @@ std::size_t straight_run(const ControllerTable& table, const std::vector<double>
 /// the commands bend: runs of nearly collinear segments no wider than `width`
 /// are one), then each run into pieces no wider than `width` (four times that
 /// where the command is constant) and across which the commands change by at
-/// most `step` of the actuation errors. At most `max_pieces` per run, and
-/// none narrower than width / (4 max_pieces) for a change of command.
+/// most `step` of the actuation errors. At most `max_pieces` per run.
 std::vector<Range> measured_pieces(const ControllerTable& table, const Disturbance& d, double lo, double hi,
-                                   double width, double step, int max_pieces) {
+                                           double width, double step, int max_pieces) {
   std::vector<double> cuts = {lo};
   for (double node : table.speeds())
     if (node > lo && node < hi) cuts.push_back(node);
@@ -54,7 +55,8 @@ std::vector<Range> measured_pieces(const ControllerTable& table, const Disturban
   std::vector<Range> pieces;
   for (std::size_t s = 0, next = 0; s + 1 < cuts.size(); s = next) {
     next = std::isfinite(width) ? straight_run(table, cuts, s, width, push_tol, angle_tol) : s + 1;
-    const double a = cuts[s], b = cuts[next];
+    const double a = cuts[s];
+    const double b = cuts[next];
     const ControlHull h = table.hull(a, b);
     // A constant command needs no splitting for its own sake: its pieces only
     // bound the true speeds their decisions cover (four widths).
@@ -63,10 +65,10 @@ std::vector<Range> measured_pieces(const ControllerTable& table, const Disturban
     double n_command = 0.0;
     if (d.push_off > 0.0) n_command = std::max(n_command, boost::numeric::width(h.push_off) / (step * d.push_off));
     if (d.step_angle > 0.0) n_command = std::max(n_command, boost::numeric::width(h.step_angle) / (step * d.step_angle));
-    if (std::isfinite(width)) n_command = std::min(n_command, (b - a) * 4 * max_pieces / width);
     const double n_real = std::max((b - a) / (constant ? 4.0 * width : width), n_command);
     const int n = std::clamp(static_cast<int>(std::ceil(std::isfinite(n_real) ? n_real : 1.0)), 1, max_pieces);
-    for (int k = 0; k < n; ++k) pieces.push_back({k == 0 ? a : a + (b - a) * k / n, k == n - 1 ? b : a + (b - a) * (k + 1) / n});
+    for (int k = 0; k < n; ++k)
+      pieces.push_back({k == 0 ? a : a + (b - a) * k / n, k == n - 1 ? b : a + (b - a) * (k + 1) / n});
   }
   return pieces;
 }
@@ -173,7 +175,7 @@ CommandSegment ClosedLoop::segment(double lo, double hi) const {
     angle_rounding = kUlps * angle_size + std::numeric_limits<double>::denorm_min();
     const Interval span = Interval(hi) - Interval(lo);
     double push_chord = 0.0, angle_chord = 0.0;
-    for (std::size_t k = first + 1; k <= last; ++k) {
+    for (std::size_t k = first; k <= last + 1; ++k) {
       if (!(speeds[k] > lo && speeds[k] < hi)) continue;
       const Interval position = (Interval(speeds[k]) - Interval(lo)) / span;
       const Interval push = Interval(table_.push_off()[k]) - (s.start.push_off + position * (s.end.push_off - s.start.push_off));

@@ -281,7 +281,11 @@ void SegmentEnclosure::split(int bound, Leaf leaf, int depth, Memo& memo) {
   // quarter of what the segment sees; a cell uses only the parts it meets),
   // then the box.
   Leaf a = leaf, b = leaf;
-  if (boost::numeric::width(leaf.speeds) > boost::numeric::width(speeds_) / 4.0) {
+  // (Only while halving makes the range smaller: a range a few subnormals
+  // wide has no inner midpoint.)
+  const double middle = boost::numeric::median(leaf.speeds);
+  const bool halvable = middle > leaf.speeds.lower() && middle < leaf.speeds.upper();
+  if (halvable && boost::numeric::width(leaf.speeds) > boost::numeric::width(speeds_) / 4.0) {
     std::tie(a.speeds, b.speeds) = boost::numeric::bisect(leaf.speeds);
   } else if (depth > 0) {
     if (worst == 0) std::tie(a.angle_error, b.angle_error) = boost::numeric::bisect(leaf.angle_error);

@@ -120,3 +120,55 @@ TEST(ClosedLoop, CostGrowsNoFasterThanTheNodes) {
   EXPECT_LE(jagged_10k.built, 10 * jagged_1k.built);
   EXPECT_LE(jagged_10k.evaluations, 10 * jagged_1k.evaluations);
 }
+
+// Found by the adversarial campaign on the rewrite: a piece that merges the
+// clamped stretch beyond a table's end with its first or last segment holds
+// that end node inside it, and the node's distance from the chord must be in
+// the errors. Missing it, this cell was "safe" though this step inside D falls
+// (heel strike), and a certified table claimed next speeds a real step leaves.
+TEST(ClosedLoop, ChordDistanceCountsTheTablesEndNodes) {
+  const Config code = load_config(source_path("grids/ranger-code.yaml"));
+  const ControllerTable heel = read_table(source_path("tests/data/clamp-node-heel-strike.csv"));
+  const double lo = 2.5527391542419684, hi = 2.5529948884790197;
+  const Disturbance& d = code.disturbance;
+  const DisturbanceSample<double> falling{-d.leg_length, d.push_off, -d.step_angle, d.speed};
+  ASSERT_TRUE(first_failure(closed_loop_step(heel, code.walker, lo, falling)).has_value());
+  EXPECT_FALSE(ClosedLoop(code, heel).enclose(lo, hi).fall_free);
+
+  const Config paper = paper_config();
+  const ControllerTable goal = read_table(source_path("tests/data/clamp-node-goal.csv"));
+  const double w = paper.limits.speed_max / 1000;
+  const DisturbanceSample<double> low{paper.disturbance.leg_length, -paper.disturbance.push_off,
+                                      paper.disturbance.step_angle, -paper.disturbance.speed};
+  const Step<double> s = closed_loop_step(goal, paper.walker, w, low);
+  ASSERT_FALSE(first_failure(s).has_value());
+  const CellEnclosure e = ClosedLoop(paper, goal).enclose(w, 2 * w);
+  EXPECT_LE(e.next_lo, s.speed_next);
+  EXPECT_GE(e.next_hi, s.speed_next);
+}
+
+// Also found there: capping the splits of a steep segment narrower than a
+// window's share lost certificates the old verifier gave (a 1e-5-wide jump).
+TEST(ClosedLoop, SteepNarrowJumpsKeepTheirCertificate) {
+  const Config c = paper_config();
+  const ControllerTable sharp = read_table(source_path("tests/data/sharp-jump-w1.279.csv"));
+  const VerifyReport r = verify(c, sharp, c.targets[1]);
+  EXPECT_TRUE(r.certified) << "safe " << r.safe_fraction << ", unknown " << r.unknown_fraction;
+}
+
+// A box without measurement error (dw = 0): the first piece's true speeds are
+// [0, 4.9e-324], which halving cannot shrink (it recursed without end).
+TEST(ClosedLoop, NoSpeedErrorNeedsNoEndlessHalving) {
+  Config c = paper_config();
+  c.disturbance.speed = 0.0;
+  const ControllerTable table = deadbeat_table(c, c.targets[1], 0.3, 40);
+  VerifyOptions o;
+  o.cells = 100;
+  const VerifyReport r = verify(c, table, c.targets[1], o);
+  EXPECT_GT(r.safe_fraction, 0.5);
+  for (const CellResult& cell : r.cells) {
+    if (cell.status == CellStatus::safe) {
+      EXPECT_LE(cell.next_lo, cell.next_hi);
+    }
+  }
+}

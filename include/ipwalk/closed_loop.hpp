@@ -69,6 +69,8 @@ class ClosedLoop {
     CommandSegment command;   ///< the table's segment, or (above the pieces) a box of commands
     std::unique_ptr<Lazy> lazy;  ///< null for a box never used whole (one piece, or wider than a window)
   };
+  /// The applied inputs over measured speeds [lo, hi]: the chord of the
+  /// interpolant, with its distance from it and the robot's rounding in the errors.
   CommandSegment segment(double lo, double hi) const;
   /// The piece's enclosure (built on first use), or null: unknown.
   const SegmentEnclosure* prepared(const Piece& piece) const;
