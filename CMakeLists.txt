@@ -22,6 +22,9 @@ find_package(CLI11 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
+# SLEEF (libsleef-dev): vectorised cos/sin for the Monte Carlo simulator's
+# AVX2 path.
+pkg_check_modules(SLEEF REQUIRED IMPORTED_TARGET sleef)
 # SuiteSparse 5 ships no CMake config: UMFPACK's headers and library by hand.
 find_path(UMFPACK_INCLUDE_DIR umfpack.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(UMFPACK_LIBRARY umfpack REQUIRED)
@@ -53,6 +56,13 @@ add_library(ipwalk_core
   src/markov.cpp
   src/robustness.cpp
 )
+# The simulator's vector path (8 runs in the lanes of two AVX2 registers): the one translation
+# unit built with -mavx2, entered only after a run-time CPU check.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  target_sources(ipwalk_core PRIVATE src/simulate_avx2.cpp)
+  set_source_files_properties(src/simulate_avx2.cpp PROPERTIES COMPILE_OPTIONS -mavx2)
+  set_source_files_properties(src/simulate.cpp PROPERTIES COMPILE_DEFINITIONS IPWALK_HAVE_VECTOR_PATH)
+endif()
 add_library(ipwalk::ipwalk ALIAS ipwalk_core)
 set_target_properties(ipwalk_core PROPERTIES OUTPUT_NAME ipwalk EXPORT_NAME ipwalk)
 configure_file(include/ipwalk/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/include/ipwalk/version.hpp @ONLY)
@@ -68,7 +78,7 @@ target_compile_features(ipwalk_core PUBLIC cxx_std_20)
 target_compile_options(ipwalk_core PRIVATE ${IPWALK_WARNINGS} PUBLIC -fno-math-errno -ffp-contract=off)
 target_link_libraries(ipwalk_core
   PUBLIC Eigen3::Eigen Ceres::ceres Boost::boost Threads::Threads nlohmann_json::nlohmann_json
-  PRIVATE yaml-cpp PkgConfig::IPOPT PkgConfig::MATIO ${UMFPACK_LIBRARY})
+  PRIVATE yaml-cpp PkgConfig::IPOPT PkgConfig::MATIO PkgConfig::SLEEF ${UMFPACK_LIBRARY})
 target_include_directories(ipwalk_core PRIVATE ${UMFPACK_INCLUDE_DIR})
 
 add_executable(ipwalk tools/ipwalk.cpp tools/plot_command.cpp)

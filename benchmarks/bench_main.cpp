@@ -2,6 +2,8 @@
 //   build/benchmarks/ipwalk_bench --benchmark_min_time=1
 #include <benchmark/benchmark.h>
 
+#include <chrono>
+#include <cstdint>
 #include <random>
 #include <string>
 
@@ -64,10 +66,14 @@ void BM_EncloseStep(benchmark::State& state) {
 }
 BENCHMARK(BM_EncloseStep);
 
-/// The paper's Monte Carlo test: 10^3 runs x 10^3 steps; items = closed-loop steps.
+/// The Monte Carlo test, 10^3 steps a run; args: runs (10^3: the paper's
+/// test, 10^4: issue 12's figure), threads, 1 = the vector path / 0 = the
+/// scalar reference path. Items = closed-loop steps.
+constexpr int kIssueRuns = 10000, kIssueSteps = 1000;
 void BM_Simulate(benchmark::State& state) {
   const ControllerTable& table = designed_table();
-  const SimulateOptions options{1000, 1000, 1, static_cast<int>(state.range(0))};
+  SimulateOptions options{static_cast<int>(state.range(0)), kIssueSteps, 1, static_cast<int>(state.range(1))};
+  options.vectorise = state.range(2) != 0;
   long long steps = 0;
   for (auto _ : state) {
     const SimulationReport r = simulate(paper(), table, options);
@@ -76,7 +82,80 @@ void BM_Simulate(benchmark::State& state) {
   }
   state.SetItemsProcessed(steps);
 }
-BENCHMARK(BM_Simulate)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Simulate)
+    ->ArgsProduct({{1000, kIssueRuns}, {1, 2}, {1, 0}})
+    ->ArgNames({"runs", "threads", "vector"})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+/// The reference of issue 12: a plain single-threaded C++ loop of the same
+/// closed loop (closed_loop_step in double, the paper's protocol), random
+/// numbers from one splitmix64 generator per run, no vectorisation.
+struct SplitMix64 {
+  std::uint64_t state;
+  std::uint64_t operator()() {
+    std::uint64_t z = (state += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+  }
+};
+long long plain_loop(const Config& c, const ControllerTable& table, int runs, int steps, std::uint64_t seed) {
+  long long total = 0;
+  for (int r = 0; r < runs; ++r) {
+    SplitMix64 rng{seed * 0x2545F4914F6CDD1DULL + static_cast<std::uint64_t>(r)};
+    const auto unit = [](std::uint64_t bits) { return static_cast<double>(bits >> 11) * 0x1.0p-53; };
+    double speed = c.limits.speed_max * unit(rng());
+    DisturbanceSample<double> d{c.disturbance.leg_length * (2.0 * unit(rng()) - 1.0), 0.0, 0.0, 0.0};
+    for (int k = 0; k < steps; ++k) {
+      const std::uint64_t bits = rng();
+      const auto u = [&](int shift) { return static_cast<double>((bits >> shift) & ((1ULL << 21) - 1)) * 0x1.0p-20 - 1.0; };
+      d.push_off = c.disturbance.push_off * u(0);
+      d.step_angle = c.disturbance.step_angle * u(21);
+      d.speed = c.disturbance.speed * u(42);
+      const Step<double> s = closed_loop_step(table, c.walker, speed, d);
+      ++total;
+      if (first_failure(s)) break;
+      speed = s.speed_next;
+    }
+  }
+  return total;
+}
+
+void BM_PlainLoop(benchmark::State& state) {
+  const ControllerTable& table = designed_table();
+  long long steps = 0;
+  for (auto _ : state) steps += plain_loop(paper(), table, kIssueRuns, kIssueSteps, 1);
+  state.SetItemsProcessed(steps);
+}
+BENCHMARK(BM_PlainLoop)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+/// Issue 12's ratio, both measured in the same iteration (the machine's load
+/// then weighs on both alike): `simulate` (10^4 x 10^3, 2 threads, vector
+/// path) against the plain loop. Counters in M steps/s; run with
+/// --benchmark_repetitions=N for the spread.
+void BM_SimulateOverPlainLoop(benchmark::State& state) {
+  const ControllerTable& table = designed_table();
+  const SimulateOptions options{kIssueRuns, kIssueSteps, 1, 2};
+  using Clock = std::chrono::steady_clock;
+  double simulate_seconds = 0.0, plain_seconds = 0.0;
+  long long simulate_steps = 0, plain_steps = 0;
+  for (auto _ : state) {
+    auto t0 = Clock::now();
+    simulate_steps += simulate(paper(), table, options).steps;
+    auto t1 = Clock::now();
+    plain_steps += plain_loop(paper(), table, kIssueRuns, kIssueSteps, 1);
+    auto t2 = Clock::now();
+    simulate_seconds += std::chrono::duration<double>(t1 - t0).count();
+    plain_seconds += std::chrono::duration<double>(t2 - t1).count();
+  }
+  const double simulate_rate = static_cast<double>(simulate_steps) / simulate_seconds * 1e-6;
+  const double plain_rate = static_cast<double>(plain_steps) / plain_seconds * 1e-6;
+  state.counters["simulate_Msteps_s"] = simulate_rate;
+  state.counters["plain_Msteps_s"] = plain_rate;
+  state.counters["ratio"] = simulate_rate / plain_rate;
+}
+BENCHMARK(BM_SimulateOverPlainLoop)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 
 void BM_VerifyTable(benchmark::State& state) {
   const ControllerTable& table = designed_table();

@@ -3,11 +3,12 @@
 #include <algorithm>
 #include <chrono>
 #include <limits>
-#include <random>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "ipwalk/detail/parallel.hpp"
+#include "ipwalk/detail/simulate_lanes.hpp"
 
 namespace ipwalk {
 namespace {
@@ -18,44 +19,87 @@ struct RunResult {
   double final_speed = 0.0;
 };
 
-/// Uniform on [-half_width, half_width] from 53 random bits.
-double symmetric(std::mt19937_64& rng, double half_width) {
-  const double unit = static_cast<double>(rng() >> 11) * 0x1.0p-53;  // [0, 1)
-  return half_width * (2.0 * unit - 1.0);
+/// One run's random numbers, counter based: draw c of run r is
+/// splitmix64(key_r + (c + 1) * golden) with key_r = splitmix64 of (seed, r),
+/// so that every draw depends on (seed, run, counter) alone, whatever the
+/// thread count, the vector width or the order the runs are done in.
+/// Counter 0: the start speed; 1: dl; detail::kFirstStepDraw + k: the errors
+/// of step k (the vector path draws the same bits).
+class RunStream {
+ public:
+  RunStream(const Config& config, std::uint64_t seed, std::size_t run)
+      : key_(detail::stream_seed(seed, run)), box_(config.disturbance) {
+    start_speed_ = config.limits.speed_max * unit53(draw(0));          // uniform over [0, speed_max]
+    d_.leg_length = box_.leg_length * (2.0 * unit53(draw(1)) - 1.0);  // dl once per run
+  }
+  std::uint64_t key() const { return key_; }
+  double start_speed() const { return start_speed_; }
+  double leg_length() const { return d_.leg_length; }
+
+  /// The errors of step k: dl of the run, dp, dphi, dw uniform on D.
+  const DisturbanceSample<double>& at_step(int k) {
+    // Three uniform draws on [-1, 1) from one 64-bit word, 21 bits each (a
+    // grid of 2^21 levels per error: finer than any effect a step could show).
+    const std::uint64_t bits = draw(detail::kFirstStepDraw + static_cast<std::uint64_t>(k));
+    constexpr std::uint64_t kMask = (1ULL << 21) - 1;
+    const auto unit = [&](int shift) { return static_cast<double>((bits >> shift) & kMask) * 0x1.0p-20 - 1.0; };
+    d_.push_off = box_.push_off * unit(0);
+    d_.step_angle = box_.step_angle * unit(21);
+    d_.speed = box_.speed * unit(42);
+    return d_;
+  }
+
+ private:
+  std::uint64_t draw(std::uint64_t counter) const { return detail::stream_seed(key_, counter); }
+  /// [0, 1) from 53 random bits.
+  static double unit53(std::uint64_t bits) { return static_cast<double>(bits >> 11) * 0x1.0p-53; }
+
+  std::uint64_t key_;
+  Disturbance box_;
+  double start_speed_ = 0.0;
+  DisturbanceSample<double> d_{0.0, 0.0, 0.0, 0.0};
+};
+
+/// Where a run is after a step; false once it has fallen.
+bool advance(RunResult& r, double& speed, const Step<double>& s) {
+  ++r.steps;
+  if (const auto mode = first_failure(s)) {
+    r.fall = mode;
+    return false;
+  }
+  speed = s.speed_next;
+  return true;
 }
 
-/// Three uniform draws on [-1, 1) from one 64-bit word, 21 bits each (a grid
-/// of 2^21 levels per error: finer than any effect a step could show, and a
-/// third of the generator's cost in the simulator's hot loop).
-std::array<double, 3> three_symmetric(std::mt19937_64& rng) {
-  const std::uint64_t bits = rng();
-  constexpr std::uint64_t kMask = (1ULL << 21) - 1;
-  const auto unit = [&](int shift) { return static_cast<double>((bits >> shift) & kMask) * 0x1.0p-20 - 1.0; };
-  return {unit(0), unit(21), unit(42)};
-}
-
-RunResult run_once(const Config& config, const ControllerTable& table, int steps, std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  const Disturbance& box = config.disturbance;
-  const double start_unit = static_cast<double>(rng() >> 11) * 0x1.0p-53;
-  double speed = config.limits.speed_max * start_unit;
-  DisturbanceSample<double> d{symmetric(rng, box.leg_length), 0.0, 0.0, 0.0};  // dl once per run
+/// The scalar reference path: one run, closed_loop_step in double.
+RunResult run_scalar(const Config& config, const ControllerTable& table, int steps, std::uint64_t seed,
+                     std::size_t run) {
+  RunStream stream(config, seed, run);
+  double speed = stream.start_speed();
   RunResult r;
   for (int k = 0; k < steps; ++k) {
-    const std::array<double, 3> u = three_symmetric(rng);
-    d.push_off = box.push_off * u[0];
-    d.step_angle = box.step_angle * u[1];
-    d.speed = box.speed * u[2];
-    const Step<double> s = closed_loop_step(table, config.walker, speed, d);
-    ++r.steps;
-    if (const auto mode = first_failure(s)) {
-      r.fall = mode;
-      return r;
-    }
-    speed = s.speed_next;
+    if (!advance(r, speed, closed_loop_step(table, config.walker, speed, stream.at_step(k)))) return r;
   }
   r.final_speed = speed;
   return r;
+}
+
+/// The vector path: runs first .. first + count - 1 (count <= kLanes) side by
+/// side (detail::run_lanes), from the same streams as run_scalar.
+void run_block(const Config& config, const detail::LaneTable& table, int steps, std::uint64_t seed,
+               std::size_t first, std::size_t count, RunResult* out) {
+  std::array<detail::LaneRun, detail::kLanes> lanes{};
+  for (std::size_t l = 0; l < count; ++l) {
+    const RunStream stream(config, seed, first + l);
+    lanes[l] = {stream.key(), stream.start_speed(), stream.leg_length()};
+  }
+  std::array<detail::LaneOutcome, detail::kLanes> outcomes{};
+  detail::run_lanes(table, config.walker, config.disturbance, steps, lanes.data(), count, outcomes.data());
+  for (std::size_t l = 0; l < count; ++l) {
+    out[l].steps = outcomes[l].steps;
+    if (outcomes[l].fall >= 0) out[l].fall = kFailureModes[static_cast<std::size_t>(outcomes[l].fall)];
+    out[l].final_speed = outcomes[l].final_speed;
+  }
 }
 
 }  // namespace
@@ -71,9 +115,20 @@ SimulationReport simulate(const Config& config, const ControllerTable& table, co
   }
   const auto start = std::chrono::steady_clock::now();
   std::vector<RunResult> runs(static_cast<std::size_t>(options.runs));
-  detail::parallel_for(runs.size(), options.threads, [&](std::size_t r) {
-    runs[r] = run_once(config, table, options.steps, detail::stream_seed(options.seed, r));
-  });
+  if (options.vectorise && detail::vector_path_available()) {
+    // Work item b: runs kLanes b ... kLanes (b + 1) - 1, written to their own slots.
+    const detail::LaneTable lanes = detail::lane_table(table);
+    const std::size_t blocks = (runs.size() + detail::kLanes - 1) / detail::kLanes;
+    detail::parallel_for(blocks, options.threads, [&](std::size_t b) {
+      const std::size_t first = b * detail::kLanes;
+      run_block(config, lanes, options.steps, options.seed, first, std::min(detail::kLanes, runs.size() - first),
+                runs.data() + first);
+    });
+  } else {
+    detail::parallel_for(runs.size(), options.threads, [&](std::size_t r) {
+      runs[r] = run_scalar(config, table, options.steps, options.seed, r);
+    });
+  }
   SimulationReport report;
   report.runs = options.runs;
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
@@ -92,6 +147,33 @@ SimulationReport simulate(const Config& config, const ControllerTable& table, co
   report.steps_per_second = report.seconds > 0 ? static_cast<double>(report.steps) / report.seconds : 0.0;
   return report;
 }
+
+namespace detail {
+
+LaneTable lane_table(const ControllerTable& table) {
+  return {table.speeds().data(), table.push_off().data(), table.step_angle().data(), table.size()};
+}
+
+#if defined(IPWALK_HAVE_VECTOR_PATH)
+bool vector_path_available() { return __builtin_cpu_supports("avx2"); }
+#else
+bool vector_path_available() { return false; }
+namespace {
+[[noreturn]] void no_vector_path() {
+  throw std::logic_error("simulate: this build has no vector path (x86-64 with AVX2 and SLEEF)");
+}
+}  // namespace
+std::array<Step<double>, kLanes> closed_loop_step_lanes(const LaneTable&, const Walker&,
+                                                       const std::array<double, kLanes>&,
+                                                       const std::array<DisturbanceSample<double>, kLanes>&) {
+  no_vector_path();
+}
+void run_lanes(const LaneTable&, const Walker&, const Disturbance&, int, const LaneRun*, std::size_t, LaneOutcome*) {
+  no_vector_path();
+}
+#endif
+
+}  // namespace detail
 
 nlohmann::json to_json(const SimulationReport& s) {
   nlohmann::json by_mode;

@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libsuitesparse-dev libceres-dev libboost-dev
   libgtest-dev libbenchmark-dev coinor-libipopt-dev
   libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libmatio-dev
+  libsleef-dev  # vectorised cos/sin (the simulator's AVX2 path)
   python3-dev pybind11-dev python3-numpy python3-matplotlib python3-pytest
   clang libclang-rt-14-dev  # libFuzzer harnesses (tools/fuzz.sh)
 )

@@ -32,13 +32,25 @@ struct AppliedStep {
   T leg_length;  ///< l + dl
 };
 
+/// The speed the controller reads (eq. 10).
+template <typename T>
+T measured_speed(const T& speed, const DisturbanceSample<T>& d) {
+  return speed + d.speed;  // eq. 10
+}
+
+/// The applied inputs from the controls u the table gives at `measured`.
+template <typename T>
+AppliedStep<T> applied_inputs(const T& measured, const Control<T>& u, const Walker& walker,
+                              const DisturbanceSample<T>& d) {
+  return {measured, u.push_off + d.push_off, u.step_angle + d.step_angle,  // eqs. 8, 9
+          walker.leg_length + d.leg_length};                               // eq. 7
+}
+
 template <typename T>
 AppliedStep<T> applied_inputs(const ControllerTable& table, const Walker& walker, const T& speed,
                               const DisturbanceSample<T>& d) {
-  const T measured = speed + d.speed;  // eq. 10
-  const Control<T> u = table.at(measured);
-  return {measured, u.push_off + d.push_off, u.step_angle + d.step_angle,  // eqs. 8, 9
-          walker.leg_length + d.leg_length};                               // eq. 7
+  const T measured = measured_speed(speed, d);
+  return applied_inputs(measured, table.at(measured), walker, d);
 }
 
 /// One closed-loop step: the same templated step map, fed by the table.
@@ -56,6 +68,10 @@ struct SimulateOptions {
   int steps = 1000;         ///< steps per simulation
   std::uint64_t seed = 1;   ///< master seed; run r uses its own stream
   int threads = 0;          ///< 0 = all cores; the result does not depend on it
+  /// Runs 8 at a time on the vector path where the CPU has AVX2 (the same
+  /// closed loop and random numbers; cos and sin may differ from the C
+  /// library's by an ulp); false: the scalar reference path.
+  bool vectorise = true;
 };
 
 struct SimulationReport {
@@ -69,7 +85,9 @@ struct SimulationReport {
 };
 
 /// The paper's protocol: start speed uniform over [0, speed_max], dl drawn
-/// once per run, dp, dphi, dw drawn uniformly every step.
+/// once per run, dp, dphi, dw drawn uniformly every step. Every random number
+/// is a hash of (seed, run, step), so the result depends on the seed alone,
+/// not on the thread count.
 SimulationReport simulate(const Config& config, const ControllerTable& table, const SimulateOptions& options);
 
 /// {"runs", "steps", "falls", "falls_by_mode": {mode: count}, "final_speed": [lo, hi] or null, "seconds",

@@ -77,9 +77,18 @@ class ControllerTable {
     const std::size_t k = segment(value);
     // Differences in T: exact enclosures for intervals, as before for double.
     const auto at = [](const std::vector<double>& v, std::size_t i) { return constant<T>(v[i]); };
-    const T t = (measured - at(speeds_, k)) / (at(speeds_, k + 1) - at(speeds_, k));
-    return {at(push_off_, k) + (at(push_off_, k + 1) - at(push_off_, k)) * t,
-            at(step_angle_, k) + (at(step_angle_, k + 1) - at(step_angle_, k)) * t};
+    return interpolate(measured, at(speeds_, k), at(speeds_, k + 1), at(push_off_, k), at(push_off_, k + 1),
+                       at(step_angle_, k), at(step_angle_, k + 1));
+  }
+
+  /// The interpolation of `at` on the segment from node (speed0, push0,
+  /// angle0) to node (speed1, push1, angle1): the one formula, also for
+  /// callers that find the segments themselves (the simulator's vector path).
+  template <typename T>
+  static Control<T> interpolate(const T& measured, const T& speed0, const T& speed1, const T& push0, const T& push1,
+                                const T& angle0, const T& angle1) {
+    const T t = (measured - speed0) / (speed1 - speed0);
+    return {push0 + (push1 - push0) * t, angle0 + (angle1 - angle0) * t};
   }
 
   /// Interval extension of K over measured speeds [lo, hi]: the hull of the

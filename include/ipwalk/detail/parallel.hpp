@@ -61,12 +61,23 @@ void parallel_for(std::size_t n, int threads, Fn&& fn) {
   if (error) std::rethrow_exception(error);
 }
 
-/// A well-mixed 64-bit seed for stream `index` of master seed `seed` (splitmix64).
-inline std::uint64_t stream_seed(std::uint64_t seed, std::uint64_t index) {
-  std::uint64_t z = seed + 0x9E3779B97F4A7C15ULL * (index + 1);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+/// splitmix64's increment (the golden ratio in 64 bits).
+inline constexpr std::uint64_t kSplitMixGamma = 0x9E3779B97F4A7C15ULL;
+
+/// splitmix64's output mix, templated on the word type so that a SIMD type of
+/// 64-bit lanes (the simulator's vector path) hashes with the same function.
+template <typename U>
+U splitmix64_mix(U z) {
+  z = (z ^ (z >> 30)) * U(0xBF58476D1CE4E5B9ULL);
+  z = (z ^ (z >> 27)) * U(0x94D049BB133111EBULL);
   return z ^ (z >> 31);
+}
+
+/// A well-mixed 64-bit seed for stream `index` of master seed `seed`
+/// (splitmix64's index-th output): a hash of (seed, index), so streams can be
+/// drawn in any order.
+inline std::uint64_t stream_seed(std::uint64_t seed, std::uint64_t index) {
+  return splitmix64_mix<std::uint64_t>(seed + kSplitMixGamma * (index + 1));
 }
 
 }  // namespace ipwalk::detail
