@@ -114,25 +114,38 @@ SimulationReport simulate(const Config& config, const ControllerTable& table, co
                      std::to_string(SimulateOptions::kMaxSteps) + "]");
   }
   const auto start = std::chrono::steady_clock::now();
+  const Deadline limit(options.time_limit, "simulate");
   std::vector<RunResult> runs(static_cast<std::size_t>(options.runs));
+  std::vector<char> done(runs.size(), 0);  // a run not started before the deadline is not run
+  StageProgress progress(options.progress, "simulate: runs", runs.size());
   if (options.vectorise && detail::vector_path_available()) {
     // Work item b: runs kLanes b ... kLanes (b + 1) - 1, written to their own slots.
     const detail::LaneTable lanes = detail::lane_table(table);
     const std::size_t blocks = (runs.size() + detail::kLanes - 1) / detail::kLanes;
     detail::parallel_for(blocks, options.threads, [&](std::size_t b) {
-      const std::size_t first = b * detail::kLanes;
-      run_block(config, lanes, options.steps, options.seed, first, std::min(detail::kLanes, runs.size() - first),
-                runs.data() + first);
+      if (limit.passed()) return;
+      const std::size_t first = b * detail::kLanes, count = std::min(detail::kLanes, runs.size() - first);
+      run_block(config, lanes, options.steps, options.seed, first, count, runs.data() + first);
+      std::fill_n(done.begin() + static_cast<std::ptrdiff_t>(first), count, 1);
+      progress.done(count);
     });
   } else {
     detail::parallel_for(runs.size(), options.threads, [&](std::size_t r) {
+      if (limit.passed()) return;
       runs[r] = run_scalar(config, table, options.steps, options.seed, r);
+      done[r] = 1;
+      progress.done();
     });
   }
   SimulationReport report;
-  report.runs = options.runs;
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  for (const RunResult& r : runs) {
+  for (std::size_t k = 0; k < runs.size(); ++k) {
+    if (!done[k]) {
+      report.timed_out = true;
+      continue;
+    }
+    const RunResult& r = runs[k];
+    ++report.runs;
     report.steps += r.steps;
     if (r.fall) {
       ++report.falls;
@@ -178,13 +191,15 @@ void run_lanes(const LaneTable&, const Walker&, const Disturbance&, int, const L
 nlohmann::json to_json(const SimulationReport& s) {
   nlohmann::json by_mode;
   for (FailureMode m : kFailureModes) by_mode[std::string(to_string(m))] = s.falls_by_mode[static_cast<std::size_t>(m)];
-  return {{"runs", s.runs},
-          {"steps", s.steps},
-          {"falls", s.falls},
-          {"falls_by_mode", by_mode},
-          {"final_speed", s.final_speed ? nlohmann::json(*s.final_speed) : nlohmann::json()},
-          {"seconds", s.seconds},
-          {"steps_per_second", s.steps_per_second}};
+  nlohmann::json j = {{"runs", s.runs},
+                      {"steps", s.steps},
+                      {"falls", s.falls},
+                      {"falls_by_mode", by_mode},
+                      {"final_speed", s.final_speed ? nlohmann::json(*s.final_speed) : nlohmann::json()},
+                      {"seconds", s.seconds},
+                      {"steps_per_second", s.steps_per_second}};
+  if (s.timed_out) j["timed_out"] = true;
+  return j;
 }
 
 }  // namespace ipwalk

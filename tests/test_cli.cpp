@@ -384,7 +384,10 @@ TEST(Cli, TimeLimitsStopWithUnknown) {
   const CommandResult n = run("nlp " + config + " --points 20 --time-limit 1e-9 --out " + out);
   EXPECT_EQ(n.code, 1) << n.output;
   EXPECT_NE(n.output.find("time limit"), std::string::npos) << n.output;
-  for (const char* command : {"verify", "markov", "nlp", "compare", "robustness"}) {
+  const CommandResult sim = run("simulate " + config + " " + table + " --runs 100000 --steps 1000 --time-limit 1e-9");
+  EXPECT_EQ(sim.code, 1) << sim.output;
+  EXPECT_NE(sim.output.find("TIME LIMIT reached: 0 of 100000 runs done"), std::string::npos) << sim.output;
+  for (const char* command : {"verify", "simulate", "markov", "nlp", "compare", "robustness"}) {
     const std::string rest = std::string(command) == "nlp" || std::string(command) == "compare" ? "" : " " + table;
     const CommandResult bad = run(std::string(command) + " " + config + rest + " --time-limit -1");
     EXPECT_EQ(bad.code, 2) << command << ": " << bad.output;

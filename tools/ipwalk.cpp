@@ -271,6 +271,10 @@ int run_verify(const Config& config, Args a) {
 
 int run_simulate(const Config& config, const Args& a) {
   const SimulationReport report = simulate(config, load_table(config, a), a.simulate);
+  progress_done(a);
+  if (report.timed_out) {
+    std::cout << "TIME LIMIT reached: " << report.runs << " of " << a.simulate.runs << " runs done\n";
+  }
   print_simulation(a.table_path, report, std::cout);
   if (!a.json_path.empty()) {
     write_json(a.json_path, exported("ipwalk-simulate", config, a.config_path,
@@ -279,7 +283,7 @@ int run_simulate(const Config& config, const Args& a) {
                                       {"target", a.target ? nlohmann::json(*a.target) : nlohmann::json()}},
                                      to_json(report)));
   }
-  return report.falls > 0 ? 1 : 0;  // "no": a fall was seen
+  return report.falls > 0 || report.timed_out ? 1 : 0;  // "no": a fall was seen (or unknown: not all runs done)
 }
 
 /// A whole number or a finite number from an option's text, else InputError naming the option.
@@ -782,6 +786,9 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--seed", a.simulate.seed, "master seed")->check(kSeed);
   sim_cmd->add_option("--threads", a.simulate.threads, "threads (0 = all cores)")->check(kThreadRange);
   sim_cmd->add_option("--target", a.target, "for .mat tables: the wTarget column nearest to this");
+  sim_cmd->add_option("--time-limit", a.simulate.time_limit,
+                      "stop after this many seconds; runs not started are not run, exit 1 (0 = none)")
+      ->check(CLI::Range(0.0, 1e7));
   sim_cmd->add_option("--json", a.json_path, "write the report as JSON");
 
   auto* design_cmd = app.add_subcommand("design", "Design certified controllers with the reachability engine");
@@ -911,7 +918,8 @@ int main(int argc, char** argv) {
     const Config config = load_config(a.config_path);
     TerminalProgress terminal;
     a.terminal = &terminal;
-    a.verify.progress = a.markov.progress = a.nlp.progress = a.compare.progress = terminal.report();
+    a.verify.progress = a.markov.progress = a.nlp.progress = a.compare.progress = a.simulate.progress =
+        terminal.report();
     if (verify_cmd->parsed()) return run_verify(config, a);
     if (sim_cmd->parsed()) return run_simulate(config, a);
     // Each command its own default folder: nothing overwrites another's files.

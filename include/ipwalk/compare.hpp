@@ -51,7 +51,7 @@ struct CompareOptions {
   /// verification not finished is not certified, NLP points not started are
   /// not solved, Monte Carlo runs not started are not run.
   double time_limit = 0.0;
-  ProgressReport progress;  ///< told each part's share done (empty: none)
+  ProgressReport progress{};  ///< told each part's share done (empty: none)
 };
 
 /// Measures a table on the common scale.

@@ -21,7 +21,7 @@ struct LimitsOptions {
   std::vector<double> excesses = {0.005, 0.01, 0.02, 0.04, 0.08};
   int threads = 0;       ///< 0 = all cores; the result does not depend on it
   VerifyOptions verify;  ///< cells default to config.verify_cells
-  ProgressReport progress;  ///< told the share of the proofs and controllers done (empty: none)
+  ProgressReport progress{};  ///< told the share of the proofs and controllers done (empty: none)
 };
 
 struct TargetLimits {

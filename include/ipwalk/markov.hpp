@@ -91,7 +91,7 @@ struct MarkovOptions {
   /// Seconds (0: none). Past it the chain is left unfinished and every bound
   /// is reported unknown: [0, inf] steps, [0, 1] probabilities.
   double time_limit = 0.0;
-  ProgressReport progress;         ///< told each stage's share done (empty: none)
+  ProgressReport progress{};         ///< told each stage's share done (empty: none)
   static constexpr int kMaxBins = 100000;
 };
 

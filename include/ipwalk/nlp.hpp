@@ -52,7 +52,7 @@ struct NlpOptions {
   /// Seconds for a table (0: none). Points not started by then are not
   /// solved (status "time limit").
   double time_limit = 0.0;
-  ProgressReport progress;  ///< told the share of a table's points solved (empty: none)
+  ProgressReport progress{};  ///< told the share of a table's points solved (empty: none)
 };
 
 /// Result of one grid point.

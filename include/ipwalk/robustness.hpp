@@ -29,7 +29,7 @@ struct RobustnessOptions {
   /// Seconds in all (0: none). Past it a chain not finished has unknown
   /// bounds and a target not yet bisected an unknown scale (NaN).
   double time_limit = 0.0;
-  ProgressReport progress;         ///< told the share of points and targets done (empty: none)
+  ProgressReport progress{};         ///< told the share of points and targets done (empty: none)
 };
 
 struct RobustnessPoint {

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "ipwalk/model.hpp"
+#include "ipwalk/progress.hpp"
 #include "ipwalk/table.hpp"
 
 namespace ipwalk {
@@ -72,6 +73,10 @@ struct SimulateOptions {
   /// closed loop and random numbers; cos and sin may differ from the C
   /// library's by an ulp); false: the scalar reference path.
   bool vectorise = true;
+  /// Seconds (0: none). Runs not started by then are not run: the report
+  /// covers the runs done (and says it timed out).
+  double time_limit = 0.0;
+  ProgressReport progress{};  ///< told the share of runs done (empty: none)
 };
 
 struct SimulationReport {
@@ -82,6 +87,7 @@ struct SimulationReport {
   std::optional<std::array<double, 2>> final_speed;  ///< [lo, hi] over surviving runs
   double seconds = 0.0;
   double steps_per_second = 0.0;
+  bool timed_out = false;  ///< the time limit left runs undone: `runs` counts those done
 };
 
 /// The paper's protocol: start speed uniform over [0, speed_max], dl drawn

@@ -32,7 +32,7 @@ struct VerifyOptions {
   /// Seconds (0: none). Past it, the cells not yet enclosed are left unknown
   /// and no more counterexamples are searched: never a wrong answer.
   double time_limit = 0.0;
-  ProgressReport progress;  ///< told each stage's share done (empty: none)
+  ProgressReport progress{};  ///< told each stage's share done (empty: none)
 };
 
 enum class CellStatus { safe, fails, unknown };
