@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "ipwalk/detail/parallel.hpp"
 
 namespace ipwalk {
 namespace {
@@ -12,6 +13,10 @@ using R = OutwardRounding;
 
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
+/// Tables of at most this many pieces have them all prepared up front.
+constexpr std::size_t kEagerPieces = 4096;
+/// Windows of at most this many pieces take them one by one.
+constexpr std::size_t kFewPieces = 32;
 
 /// The index just past the run of table segments from cuts[i] that can be
 /// one piece: no wider than `width`, and with commands so nearly on one
@@ -106,7 +111,13 @@ ClosedLoop::ClosedLoop(const Config& config, const ControllerTable& table, const
     pieces.push_back({lo, hi, segment(lo, hi), std::make_unique<Lazy>()});
   }
   levels_.push_back(std::move(pieces));
-  // Boxes wider than a cell's window (2 dw and the cell) are never used whole.
+  // A few thousand pieces are each needed by some cell: prepared up front, in
+  // parallel (cells asking for the same piece at once would wait for each
+  // other). More, and boxes, are prepared when first asked for (many never
+  // are); boxes wider than a cell's window (2 dw and the cell) are never used.
+  if (levels_.front().size() <= kEagerPieces) {
+    detail::parallel_for(levels_.front().size(), options.threads, [&](std::size_t k) { prepared(levels_.front()[k]); });
+  }
   build_runs(3.0 * d.speed);
 }
 
@@ -257,9 +268,11 @@ CellEnclosure ClosedLoop::enclose_once(double lo, double hi) const {
   const auto add = [&](std::size_t level, std::size_t i) { return gather(level, i, lo, hi, all) && decided(); };
   if (first < last && pieces[first].lo < window_lo && !(clipped(pieces[first++]) && decided())) return undecided;
   if (first < last && pieces[last - 1].hi > window_hi && !(clipped(pieces[--last]) && decided())) return undecided;
-  // The pieces wholly inside, as the fewest nodes of the tree that cover them.
+  // The pieces wholly inside, as the fewest nodes of the tree that cover
+  // them (a few pieces one by one: their boxes would cost more than they save).
+  const bool few = last - first <= kFewPieces;
   for (std::size_t level = 0, l = first, r = last; l < r; ++level, l /= 2, r /= 2) {
-    if (level + 1 == levels_.size()) {
+    if (few || level + 1 == levels_.size()) {
       for (std::size_t i = l; i < r; ++i)
         if (!add(level, i)) return undecided;
       break;

@@ -441,6 +441,7 @@ ChainRow assemble(std::vector<ChainItem> items, int fall) {
 std::vector<char> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options,
                                    const Deadline* deadline) {
   ClosedLoopOptions loop_options;
+  loop_options.threads = options.threads;
   if (deadline) loop_options.deadline = deadline->when();
   const ClosedLoop loop(config, table, loop_options);
   const double smax = config.limits.speed_max;

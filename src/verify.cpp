@@ -192,6 +192,7 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   const auto deadline = limit.when();
   const auto late = [&] { return limit.passed(); };
   ClosedLoopOptions loop_options = options.closed_loop;
+  loop_options.threads = options.threads;
   loop_options.deadline = deadline;
   const ClosedLoop closed_loop(config, table, loop_options);
   Cells cells;

@@ -32,6 +32,7 @@ struct ClosedLoopOptions {
   double control_step = 0.25;   ///< most change of the commands across a piece, as a share of the actuation errors
   int max_pieces = 64;          ///< most pieces per table segment
   int cell_bisections = 4;      ///< halvings of a cell whose failure modes stay undecided
+  int threads = 0;              ///< the pieces are prepared on this many threads (0 = all cores); the result does not depend on it
   /// Pieces not started by then are left unprepared: every cell that needs
   /// one is unknown (never proved).
   std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
