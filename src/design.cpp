@@ -281,6 +281,7 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
     throw InputError("design: --max-nodes must be at least 4, got " + std::to_string(*options.max_nodes));
   }
   VerifyOptions verify_options = options.verify;
+  verify_options.deadline = std::min(verify_options.deadline, Deadline(options.time_limit, "design").when());
   if (verify_options.cells <= 0) verify_options.cells = config.verify_cells;
   const WindowModel model = design_model(config, design_resolution(config));
   DesignReport report;

@@ -189,8 +189,8 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   }
   const auto start = std::chrono::steady_clock::now();
   const Deadline limit(options.time_limit, "verify");
-  const auto deadline = limit.when();
-  const auto late = [&] { return limit.passed(); };
+  const auto deadline = std::min(limit.when(), options.deadline);
+  const auto late = [&] { return std::chrono::steady_clock::now() > deadline; };
   ClosedLoopOptions loop_options = options.closed_loop;
   loop_options.threads = options.threads;
   loop_options.deadline = deadline;

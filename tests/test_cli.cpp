@@ -387,8 +387,15 @@ TEST(Cli, TimeLimitsStopWithUnknown) {
   const CommandResult sim = run("simulate " + config + " " + table + " --runs 100000 --steps 1000 --time-limit 1e-9");
   EXPECT_EQ(sim.code, 1) << sim.output;
   EXPECT_NE(sim.output.find("TIME LIMIT reached: 0 of 100000 runs done"), std::string::npos) << sim.output;
-  for (const char* command : {"verify", "simulate", "markov", "nlp", "compare", "robustness"}) {
-    const std::string rest = std::string(command) == "nlp" || std::string(command) == "compare" ? "" : " " + table;
+  const std::string dir = (std::filesystem::temp_directory_path() / ("ipwalk-cli-tl-" + std::to_string(::getpid()))).string();
+  const CommandResult d = run("design " + config + " --target 1.2786711852544423 --time-limit 1e-9 --out " + dir);
+  EXPECT_EQ(d.code, 1) << d.output;
+  EXPECT_NE(d.output.find("TIME LIMIT reached: ranger-paper-w1.279 is not certified"), std::string::npos) << d.output;
+  const CommandResult l = run("limits " + config + " --target 1.2786711852544423 --time-limit 1e-9");
+  EXPECT_EQ(l.code, 1) << l.output;
+  for (const char* command : {"verify", "simulate", "markov", "nlp", "compare", "robustness", "design", "limits"}) {
+    const std::string c = command;
+    const std::string rest = c == "nlp" || c == "compare" || c == "design" || c == "limits" ? "" : " " + table;
     const CommandResult bad = run(std::string(command) + " " + config + rest + " --time-limit -1");
     EXPECT_EQ(bad.code, 2) << command << ": " << bad.output;
   }

@@ -525,6 +525,9 @@ int run_design(const Config& config, Args a) {
   write_json((std::filesystem::path(a.out_dir) / "report.json").string(),
              exported("ipwalk-design-report", config, a.config_path, design_settings(a), to_json(report, a.config_path)));
   print_design(report, std::cout);
+  for (const DesignedController& c : report.controllers) {
+    if (c.certificate.timed_out) std::cout << "TIME LIMIT reached: " << c.name << " is not certified (unknown)\n";
+  }
   std::cout << "wrote " << written << " controllers (.csv, .json, .h) and report.json to " << a.out_dir << "\n";
   const bool all = std::all_of(report.controllers.begin(), report.controllers.end(),
                                [](const DesignedController& c) { return c.certified(); });
@@ -575,6 +578,7 @@ int run_family(const Config& config, const Args& a) {
   FamilyOptions o;
   o.design.max_steps = parse_max_steps(a.max_steps);
   o.design.threads = a.design.threads;
+  o.design.time_limit = a.design.time_limit;
   const std::vector<double> targets = parse_target_range(a.target_range, config);
   prepare_out_dir(a.out_dir);
   const Family f = design_family(config, targets, o);
@@ -625,6 +629,7 @@ int run_limits(const Config& config, const Args& a) {
   LimitsOptions o;
   o.threads = a.design.threads;
   o.progress = a.verify.progress;
+  o.verify.deadline = Deadline(a.design.time_limit, "limits").when();  // no certificate finished past it
   const LimitsReport report = limits(config, a.targets, o);
   progress_done(a);
   print_limits(report, std::cout);
@@ -804,6 +809,9 @@ int main(int argc, char** argv) {
                        "also build and certify a table for every point of the width-steps front (slower)");
   design_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(kThreadRange);
   design_cmd->add_option("--format", a.format, "also write the tables as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
+  design_cmd->add_option("--time-limit", a.design.time_limit,
+                         "stop certifying after this many seconds in all: what is not certified by then is not (0 = none)")
+      ->check(CLI::Range(0.0, 1e7));
 
   auto* limits_cmd = app.add_subcommand(
       "limits", "Proved lower bounds on the goal set any static feedback can hold, and certified upper bounds");
@@ -811,6 +819,9 @@ int main(int argc, char** argv) {
   limits_cmd->add_option("--target", a.targets, "target speeds, rad/s (default: the config's)");
   limits_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(kThreadRange);
   limits_cmd->add_option("--json", a.json_path, "write the bounds as JSON");
+  limits_cmd->add_option("--time-limit", a.design.time_limit,
+                         "stop certifying after this many seconds in all: what is not certified by then is not (0 = none)")
+      ->check(CLI::Range(0.0, 1e7));
 
   auto* family_cmd = app.add_subcommand("family", "A certified family of controllers and the proved switching matrix");
   config_arg(family_cmd);
@@ -819,6 +830,9 @@ int main(int argc, char** argv) {
   family_cmd->add_option("--out", a.out_dir, "output folder (default: results-family)");
   family_cmd->add_option("--format", a.format, "also write the family as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
   family_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(kThreadRange);
+  family_cmd->add_option("--time-limit", a.design.time_limit,
+                         "stop certifying after this many seconds in all: what is not certified by then is not (0 = none)")
+      ->check(CLI::Range(0.0, 1e7));
 
   auto* nlp_cmd = app.add_subcommand("nlp", "The paper's NLP design (Ipopt), one table per target");
   config_arg(nlp_cmd);

@@ -33,6 +33,9 @@ struct DesignOptions {
   std::optional<BoundOptions> bound = BoundOptions{2e-3, 12, 1, 400000};
   int threads = 0;    ///< 0 = all cores; the result does not depend on it
   VerifyOptions verify;  ///< cells default to config.verify_cells
+  /// Seconds in all (0: none). Past it no certificate is finished: the
+  /// controllers not yet certified are not (never a certificate by default).
+  double time_limit = 0.0;
 };
 
 /// One point of the front: a goal interval and the worst-case steps into it,

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <array>
+#include <chrono>
 #include <cstdint>
 #include <optional>
 #include <vector>
@@ -32,6 +33,8 @@ struct VerifyOptions {
   /// Seconds (0: none). Past it, the cells not yet enclosed are left unknown
   /// and no more counterexamples are searched: never a wrong answer.
   double time_limit = 0.0;
+  /// A deadline shared with a larger job (design's): whichever comes first.
+  std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
   ProgressReport progress{};  ///< told each stage's share done (empty: none)
 };
 
