@@ -192,6 +192,9 @@ SegmentEnclosure::SegmentEnclosure(const CommandSegment& segment, const Walker& 
     }
   }
   Memo memo;
+  memo.slopes.reserve(128);  // grown one by one, each entry a few hundred bytes
+  memo.slopes_geometry.reserve(64);
+  memo.point_geometry.reserve(128);
   for (int b = 0; b < 6; ++b) {
     Leaf whole;
     whole.speeds = speeds_;

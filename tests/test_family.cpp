@@ -202,7 +202,7 @@ TEST(Family, FamilyFileIsReprovedAndTamperingIsCaught) {
     deep = std::move(outer);
   }
   nlohmann::json nested = j;
-  nested["members"][0]["goal_set"] = deep;
+  nested["members"][0]["goal_set"] = std::move(deep);  // a copy would recurse 100,000 deep
   try {
     verify_family(f.config, nested, "family.json");
     ADD_FAILURE() << "a nested goal set was accepted";
