@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -195,6 +196,7 @@ struct Args {
   std::string scales = "1:3:21", robust_bins = "500", robust_out;
   double time_limit = 0.0;  ///< nlp and robustness: seconds in all (0: none)
   TerminalProgress* terminal = nullptr;  ///< progress on stderr (a terminal only)
+  mutable std::map<std::string, nlohmann::json> parsed_json;  ///< each .json file parsed once (json_of)
 };
 
 /// Clears the progress line before an answer is printed.
@@ -204,20 +206,24 @@ void progress_done(const Args& a) {
 
 /// The JSON of a table or family file, read as strictly as any table
 /// (parse_json: malformed text, duplicate keys, out-of-range numbers are bad
-/// input); null if the file is not .json.
-nlohmann::json json_of(const std::string& path) {
-  if (path.size() < 5 || path.compare(path.size() - 5, 5, ".json") != 0) return nullptr;
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return parse_json(text.str(), path);
+/// input); null if the file is not .json. Parsed once per command.
+const nlohmann::json& json_of(const Args& a, const std::string& path) {
+  if (const auto known = a.parsed_json.find(path); known != a.parsed_json.end()) return known->second;
+  nlohmann::json j;
+  if (path.size() >= 5 && path.compare(path.size() - 5, 5, ".json") == 0) {
+    std::ifstream in(path, std::ios::binary);
+    std::ostringstream text;
+    text << in.rdbuf();
+    j = parse_json(text.str(), path);
+  }
+  return a.parsed_json.emplace(path, std::move(j)).first->second;
 }
 
 /// Says on stderr what a user may not expect: a table designed under another
 /// config, or one that does not span [0, speed_max] (the robot then holds
 /// its end values).
 void warn_about(const Config& config, const Args& a, const ControllerTable& table) {
-  const nlohmann::json j = json_of(a.table_path);
+  const nlohmann::json& j = json_of(a, a.table_path);
   if (j.is_object() && j.contains("config") && j["config"].is_object() && j["config"] != to_json(config)) {
     std::cerr << "ipwalk: warning: " << a.table_path << " was designed under another config than " << a.config_path
               << "; checking it under " << a.config_path << "\n";
@@ -238,8 +244,8 @@ ControllerTable load_table(const Config& config, const Args& a) {
 
 /// The target a table file carries, if any: a JSON's "target" (design's
 /// exports), or the wTarget of a one-column .mat.
-std::optional<double> target_of(const std::string& table_path) {
-  const nlohmann::json j = json_of(table_path);
+std::optional<double> target_of(const Args& a, const std::string& table_path) {
+  const nlohmann::json& j = json_of(a, table_path);
   if (j.is_object() && j.contains("target") && j["target"].is_number()) return j["target"].get<double>();
   if (table_path.size() >= 4 && table_path.compare(table_path.size() - 4, 4, ".mat") == 0) {
     const MatTables t = read_mat(table_path);
@@ -251,10 +257,10 @@ std::optional<double> target_of(const std::string& table_path) {
 int run_verify_family(const Config& config, const Args& a, const nlohmann::json& j);
 
 int run_verify(const Config& config, Args a) {
-  if (const nlohmann::json j = json_of(a.table_path); j.is_object() && j.contains("members")) {
+  if (const nlohmann::json& j = json_of(a, a.table_path); j.is_object() && j.contains("members")) {
     return run_verify_family(config, a, j);
   }
-  if (!a.target) a.target = target_of(a.table_path);
+  if (!a.target) a.target = target_of(a, a.table_path);
   if (!a.target) throw InputError(a.table_path + ": --target is required (the table does not carry a target)");
   a.verify.cells = a.cells.value_or(config.verify_cells);
   const VerifyReport report = verify(config, load_table(config, a), *a.target, a.verify);
@@ -310,7 +316,7 @@ int run_markov(const Config& config, Args a) {
   a.markov.scale = number_option("--scale", a.scale, false);
   a.markov.distribution = markov_distribution_from_string(a.distribution);
   check(a.markov);
-  a.markov.target = a.target ? a.target : target_of(a.table_path);
+  a.markov.target = a.target ? a.target : target_of(a, a.table_path);
   const MarkovReport r = markov(config, load_table(config, a), a.markov);
   progress_done(a);
   if (r.timed_out) std::cout << "TIME LIMIT reached: the chain is unfinished, every bound below is unknown\n";
@@ -707,7 +713,7 @@ int run_nlp(const Config& config, const Args& a) {
 }
 
 int run_paper_check(const Config& config, Args a) {
-  if (!a.target) a.target = target_of(a.table_path);
+  if (!a.target) a.target = target_of(a, a.table_path);
   if (!a.target) throw InputError(a.table_path + ": --target is required (the table does not carry a target)");
   if (!(*a.target >= 0.0 && *a.target <= config.limits.speed_max)) {
     throw InputError("paper-check: --target " + std::to_string(*a.target) + " is outside [0, speed_max]");
@@ -768,6 +774,12 @@ int main(int argc, char** argv) {
   const auto table_arg = [&](CLI::App* cmd) {
     cmd->add_option("table", a.table_path, "controller table (.csv, .json, .mat)")->required()->check(CLI::ExistingFile);
   };
+  // --time-limit: seconds, 0 = none; `what` says what is left unknown past it.
+  const std::string kCertifying = " in all: a controller whose certificate is not finished by then is not certified";
+  const auto time_limit_arg = [&](CLI::App* cmd, double& seconds, const std::string& what) {
+    cmd->add_option("--time-limit", seconds, "stop after this many seconds" + what + " (0 = none)")
+        ->check(CLI::Range(0.0, Deadline::kMaxSeconds));
+  };
 
   auto* verify_cmd = app.add_subcommand("verify", "Prove a controller table fall-free over D, or refute it");
   config_arg(verify_cmd);
@@ -779,9 +791,7 @@ int main(int argc, char** argv) {
   verify_cmd->add_option("--seed", a.verify.seed, "seed of the counterexample search")->check(kSeed);
   verify_cmd->add_option("--threads", a.verify.threads, "threads (0 = all cores)")->check(kThreadRange);
   verify_cmd->add_option("--json", a.json_path, "write the report as JSON");
-  verify_cmd->add_option("--time-limit", a.verify.time_limit,
-                         "stop after this many seconds, leaving the cells not yet analysed unknown (0 = none)")
-      ->check(CLI::Range(0.0, 1e7));
+  time_limit_arg(verify_cmd, a.verify.time_limit, ", leaving the cells not yet analysed unknown");
 
   auto* sim_cmd = app.add_subcommand("simulate", "The paper's Monte Carlo test of a controller table");
   config_arg(sim_cmd);
@@ -791,9 +801,7 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--seed", a.simulate.seed, "master seed")->check(kSeed);
   sim_cmd->add_option("--threads", a.simulate.threads, "threads (0 = all cores)")->check(kThreadRange);
   sim_cmd->add_option("--target", a.target, "for .mat tables: the wTarget column nearest to this");
-  sim_cmd->add_option("--time-limit", a.simulate.time_limit,
-                      "stop after this many seconds; runs not started are not run, exit 1 (0 = none)")
-      ->check(CLI::Range(0.0, 1e7));
+  time_limit_arg(sim_cmd, a.simulate.time_limit, "; runs not started are not run, exit 1");
   sim_cmd->add_option("--json", a.json_path, "write the report as JSON");
 
   auto* design_cmd = app.add_subcommand("design", "Design certified controllers with the reachability engine");
@@ -809,9 +817,7 @@ int main(int argc, char** argv) {
                        "also build and certify a table for every point of the width-steps front (slower)");
   design_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(kThreadRange);
   design_cmd->add_option("--format", a.format, "also write the tables as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
-  design_cmd->add_option("--time-limit", a.design.time_limit,
-                         "stop certifying after this many seconds in all: what is not certified by then is not (0 = none)")
-      ->check(CLI::Range(0.0, 1e7));
+  time_limit_arg(design_cmd, a.design.time_limit, kCertifying);
 
   auto* limits_cmd = app.add_subcommand(
       "limits", "Proved lower bounds on the goal set any static feedback can hold, and certified upper bounds");
@@ -819,9 +825,7 @@ int main(int argc, char** argv) {
   limits_cmd->add_option("--target", a.targets, "target speeds, rad/s (default: the config's)");
   limits_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(kThreadRange);
   limits_cmd->add_option("--json", a.json_path, "write the bounds as JSON");
-  limits_cmd->add_option("--time-limit", a.design.time_limit,
-                         "stop certifying after this many seconds in all: what is not certified by then is not (0 = none)")
-      ->check(CLI::Range(0.0, 1e7));
+  time_limit_arg(limits_cmd, a.design.time_limit, kCertifying);
 
   auto* family_cmd = app.add_subcommand("family", "A certified family of controllers and the proved switching matrix");
   config_arg(family_cmd);
@@ -830,9 +834,7 @@ int main(int argc, char** argv) {
   family_cmd->add_option("--out", a.out_dir, "output folder (default: results-family)");
   family_cmd->add_option("--format", a.format, "also write the family as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
   family_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(kThreadRange);
-  family_cmd->add_option("--time-limit", a.design.time_limit,
-                         "stop certifying after this many seconds in all: what is not certified by then is not (0 = none)")
-      ->check(CLI::Range(0.0, 1e7));
+  time_limit_arg(family_cmd, a.design.time_limit, kCertifying);
 
   auto* nlp_cmd = app.add_subcommand("nlp", "The paper's NLP design (Ipopt), one table per target");
   config_arg(nlp_cmd);
@@ -842,8 +844,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"csv", "mat"}));
   nlp_cmd->add_option("--processes", a.nlp.processes, "worker processes (0 = one per core; MUMPS is not thread-safe)")
       ->check(kThreadRange);
-  nlp_cmd->add_option("--time-limit", a.time_limit, "stop after this many seconds in all; points not started are not "
-                      "solved (0 = none)")->check(CLI::Range(0.0, 1e7));
+  time_limit_arg(nlp_cmd, a.time_limit, " in all; points not started are not solved");
 
   auto* check_cmd = app.add_subcommand("paper-check", "The paper's own (sampling) verification of a table's grid points");
   config_arg(check_cmd);
@@ -863,9 +864,7 @@ int main(int argc, char** argv) {
   compare_cmd->add_option("--threads", a.compare.threads, "threads (0 = all cores)")->check(kThreadRange);
   compare_cmd->add_option("--markov-bins", a.compare.markov_bins,
                           "bins of the proved fall-rate bounds (interval Markov chain; 0 = none)")->check(CLI::Range(0, 100000));
-  compare_cmd->add_option("--time-limit", a.compare.time_limit,
-                          "stop after this many seconds in all; what was not finished is unknown: not certified, not "
-                          "solved, not run (0 = none)")->check(CLI::Range(0.0, 1e7));
+  time_limit_arg(compare_cmd, a.compare.time_limit, " in all; what was not finished is unknown: not certified, not solved, not run");
 
   auto* markov_cmd = app.add_subcommand("markov", "Proved bounds on the fall rate from an interval Markov chain");
   config_arg(markov_cmd);
@@ -881,9 +880,7 @@ int main(int argc, char** argv) {
   markov_cmd->add_option("--push-pieces", a.markov.push_error_pieces, "grid of the push-off error dp (default 12)");
   markov_cmd->add_option("--refine-depth", a.markov.refine_depth, "halvings of undecided sub-boxes (default 3)");
   markov_cmd->add_option("--json", a.json_path, "write the bounds as JSON");
-  markov_cmd->add_option("--time-limit", a.markov.time_limit,
-                         "stop after this many seconds; an unfinished chain has unknown bounds, exit 1 (0 = none)")
-      ->check(CLI::Range(0.0, 1e7));
+  time_limit_arg(markov_cmd, a.markov.time_limit, "; an unfinished chain has unknown bounds, exit 1");
 
   auto* robust_cmd = app.add_subcommand(
       "robustness", "Fall-rate bounds against the disturbance scale, and the largest certified scale per target");
@@ -895,9 +892,7 @@ int main(int argc, char** argv) {
   robust_cmd->add_option("--target", a.targets, "targets of the largest certified scale (default: the config's)");
   robust_cmd->add_option("--out", a.robust_out, "write the certified controller at each largest scale here (.csv)");
   robust_cmd->add_option("--json", a.json_path, "write the curves as JSON");
-  robust_cmd->add_option("--time-limit", a.time_limit,
-                         "stop after this many seconds in all; unfinished points have unknown bounds and targets an "
-                         "unknown scale (0 = none)")->check(CLI::Range(0.0, 1e7));
+  time_limit_arg(robust_cmd, a.time_limit, " in all; unfinished points have unknown bounds and targets an unknown scale");
 
   if (argc >= 2 && argv[1][0] != '-') {
     std::string names;
