@@ -12,21 +12,13 @@
 #include "ipwalk/design.hpp"
 #include "ipwalk/io.hpp"
 #include "ipwalk/verify.hpp"
+#include "shipped.hpp"
 
 namespace {
 
 using namespace ipwalk;
-
-const Config& paper() {
-  static const Config c = load_config(std::string(IPWALK_SOURCE_DIR) + "/grids/ranger-paper.yaml");
-  return c;
-}
-
-/// The engine's certified table for the medium target (designed once).
-const ControllerTable& designed() {
-  static const ControllerTable t = *design(paper(), {paper().targets[1]}).controllers.front().table;
-  return t;
-}
+using bench::designed_table;
+using bench::paper;
 
 /// The designed table at `rows` evenly spaced speeds: exactly (smooth, the
 /// same controller) or each command moved by up to 0.05 of D's actuation error
@@ -38,7 +30,7 @@ ControllerTable resampled(int rows, bool jagged) {
   std::vector<double> w, p, phi;
   for (int k = 0; k < rows; ++k) {
     const double speed = c.limits.speed_max * k / (rows - 1);
-    const Control<double> u = designed().at(speed);
+    const Control<double> u = designed_table().at(speed);
     const double jp = jagged ? 0.05 * c.disturbance.push_off * unit(rng) : 0.0;
     const double ja = jagged ? 0.05 * c.disturbance.step_angle * unit(rng) : 0.0;
     w.push_back(speed);
@@ -66,19 +58,24 @@ BENCHMARK(BM_VerifyRows)
 void BM_VerifyCells(benchmark::State& state) {
   VerifyOptions o;
   o.cells = static_cast<int>(state.range(0));
-  for (auto _ : state) benchmark::DoNotOptimize(verify(paper(), designed(), paper().targets[1], o));
+  for (auto _ : state) benchmark::DoNotOptimize(verify(paper(), designed_table(), paper().targets[1], o));
 }
 BENCHMARK(BM_VerifyCells)->RangeMultiplier(2)->Range(125, 16000)->ArgName("cells")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
 
-/// design + certify of the medium target; the engine's measured-speed cells
-/// over [0, speed_max] are speed_max / dw x pieces per dw.
-void BM_DesignSpeedCells(benchmark::State& state) {
-  Config c = paper();
-  c.engine.measured_pieces = static_cast<int>(state.range(0));
+/// design + certify of the medium target under `c` (the engine's grids changed).
+void design_medium(benchmark::State& state, const Config& c) {
   for (auto _ : state) {
     const DesignReport r = design(c, {c.targets[1]});
     state.counters["certified"] = r.controllers.front().certified();
   }
+}
+
+/// The engine's measured-speed cells over [0, speed_max] are speed_max / dw
+/// x pieces per dw.
+void BM_DesignSpeedCells(benchmark::State& state) {
+  Config c = paper();
+  c.engine.measured_pieces = static_cast<int>(state.range(0));
+  design_medium(state, c);
   state.counters["speed_cells"] = c.limits.speed_max / c.disturbance.speed * c.engine.measured_pieces;
 }
 BENCHMARK(BM_DesignSpeedCells)->RangeMultiplier(2)->Range(8, 256)->ArgName("pieces_per_dw")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
@@ -86,10 +83,7 @@ BENCHMARK(BM_DesignSpeedCells)->RangeMultiplier(2)->Range(8, 256)->ArgName("piec
 void BM_DesignAngleGrid(benchmark::State& state) {
   Config c = paper();
   c.engine.step_angle_steps = static_cast<int>(state.range(0));
-  for (auto _ : state) {
-    const DesignReport r = design(c, {c.targets[1]});
-    state.counters["certified"] = r.controllers.front().certified();
-  }
+  design_medium(state, c);
 }
 BENCHMARK(BM_DesignAngleGrid)->RangeMultiplier(2)->Range(32, 1024)->ArgName("angles")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
 

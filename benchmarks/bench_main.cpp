@@ -16,25 +16,14 @@
 #include "ipwalk/nlp.hpp"
 #include "ipwalk/simulate.hpp"
 #include "ipwalk/verify.hpp"
+#include "shipped.hpp"
 
 namespace {
 
 using namespace ipwalk;
-
-const Config& paper() {
-  static const Config c = load_config(std::string(IPWALK_SOURCE_DIR) + "/grids/ranger-paper.yaml");
-  return c;
-}
-const Config& code() {
-  static const Config c = load_config(std::string(IPWALK_SOURCE_DIR) + "/grids/ranger-code.yaml");
-  return c;
-}
-
-/// A certified table for the medium target (designed once, reused).
-const ControllerTable& designed_table() {
-  static const ControllerTable t = *design(paper(), {paper().targets[1]}).controllers.front().table;
-  return t;
-}
+using bench::code;
+using bench::designed_table;
+using bench::paper;
 
 void BM_StepDouble(benchmark::State& state) {
   const Walker w = paper().walker;

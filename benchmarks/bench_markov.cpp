@@ -9,15 +9,12 @@
 #include "ipwalk/io.hpp"
 #include "ipwalk/markov.hpp"
 #include "ipwalk/nlp.hpp"
+#include "shipped.hpp"
 
 namespace {
 
 using namespace ipwalk;
-
-const Config& paper() {
-  static const Config c = load_config(std::string(IPWALK_SOURCE_DIR) + "/grids/ranger-paper.yaml");
-  return c;
-}
+using bench::paper;
 
 /// The paper's NLP table for the medium target: 50 nodes (solved once).
 const ControllerTable& nlp_table() {
