@@ -18,6 +18,17 @@ inline std::string source_path(const std::string& relative) { return std::string
 
 inline Config paper_config() { return load_config(source_path("grids/ranger-paper.yaml")); }
 
+/// The message of the InputError that `read()` raises ("" if none).
+template <typename Read>
+std::string input_error_of(Read&& read) {
+  try {
+    read();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
 /// The paper's walker with tiny disturbance bounds.
 inline Config conservative_config() {
   Config c = paper_config();

@@ -31,12 +31,7 @@ std::string paper_text() { return read(testing::source_path("grids/ranger-paper.
 
 /// The message of the InputError that parsing `text` raises ("" if none).
 std::string config_error(const std::string& text) {
-  try {
-    parse_config(text, "test.yaml");
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
+  return testing::input_error_of([&] { parse_config(text, "test.yaml"); });
 }
 
 std::string replace(std::string text, const std::string& from, const std::string& to) {

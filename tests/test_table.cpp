@@ -7,6 +7,7 @@
 #include <ceres/jet.h>
 #include <gtest/gtest.h>
 
+#include "fixtures.hpp"
 #include "ipwalk/io.hpp"
 
 namespace ipwalk {
@@ -131,24 +132,14 @@ TEST(TableFormats, CsvAndJsonRoundTripExactly) {
   }
 }
 
-/// The message of the InputError that reading CSV `text` raises ("no error" if none).
+/// The message of the InputError that reading CSV `text` raises ("" if none).
 std::string csv_error(const std::string& text) {
-  try {
-    table_from_csv(text, "bad.csv");
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "no error";
+  return testing::input_error_of([&] { table_from_csv(text, "bad.csv"); });
 }
 
 /// The message of the InputError that reading JSON `text` raises ("" if none).
 std::string json_error(const std::string& text) {
-  try {
-    table_from_json_text(text, "t.json");
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
+  return testing::input_error_of([&] { table_from_json_text(text, "t.json"); });
 }
 
 // Issue 7, item 3: 100,000 levels of nesting used to overflow the stack in
