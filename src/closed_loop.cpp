@@ -11,7 +11,6 @@ namespace {
 
 using R = OutwardRounding;
 
-
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 /// Tables of at most this many pieces have them all prepared up front.
 constexpr std::size_t kEagerPieces = 4096;
@@ -51,7 +50,7 @@ std::size_t straight_run(const ControllerTable& table, const std::vector<double>
 /// where the command is constant) and across which the commands change by at
 /// most `step` of the actuation errors. At most `max_pieces` per run.
 std::vector<Range> measured_pieces(const ControllerTable& table, const Disturbance& d, double lo, double hi,
-                                           double width, double step, int max_pieces) {
+                                   double width, double step, int max_pieces) {
   std::vector<double> cuts = {lo};
   for (double node : table.speeds())
     if (node > lo && node < hi) cuts.push_back(node);
@@ -205,14 +204,19 @@ CommandSegment ClosedLoop::segment(double lo, double hi) const {
   return s;
 }
 
+std::optional<Interval> ClosedLoop::true_speeds(double lo, double hi, double y0, double y1) const {
+  const double dw = config_.disturbance.speed;
+  const double w0 = std::max({lo, 0.0, R::down(y0 - dw)});
+  const double w1 = std::min(hi, R::up(y1 + dw));
+  if (w0 > w1) return std::nullopt;
+  return Interval(w0, w1);
+}
+
 bool ClosedLoop::gather(std::size_t level, std::size_t index, double lo, double hi, StepEnclosure& all) const {
   const Piece& p = levels_[level][index];
-  const double dw = config_.disturbance.speed;
-  // True speeds consistent with a measurement in the node and the cell.
-  const double w0 = std::max({lo, 0.0, R::down(p.lo - dw)});
-  const double w1 = std::min(hi, R::up(p.hi + dw));
-  if (w0 > w1) return true;
-  const Interval speed(w0, w1);
+  const std::optional<Interval> speeds = true_speeds(lo, hi, p.lo, p.hi);
+  if (!speeds) return true;
+  const Interval& speed = *speeds;
   if (level == 0) {
     const SegmentEnclosure* enclosure = prepared(p);
     if (!enclosure) return false;  // not prepared (time limit): unknown
@@ -249,15 +253,14 @@ CellEnclosure ClosedLoop::enclose_once(double lo, double hi) const {
   // s along the piece) that this cell's measurements reach.
   const auto clipped = [&](const Piece& p) {
     const double y0 = std::max(p.lo, window_lo), y1 = std::min(p.hi, window_hi);
-    const double w0 = std::max({lo, 0.0, R::down(y0 - dw)});
-    const double w1 = std::min(hi, R::up(y1 + dw));
-    if (w0 > w1) return true;
+    const std::optional<Interval> speeds = true_speeds(lo, hi, y0, y1);
+    if (!speeds) return true;
     const SegmentEnclosure* enclosure = prepared(p);
     if (!enclosure) return false;
     const Interval span = Interval(p.hi) - Interval(p.lo);
     const Interval from = (Interval(y0) - Interval(p.lo)) / span, to = (Interval(y1) - Interval(p.lo)) / span;
     const Interval position(std::clamp(from.lower(), 0.0, 1.0), std::clamp(to.upper(), 0.0, 1.0));
-    all.merge(enclosure->enclose(Interval(w0, w1), position));
+    all.merge(enclosure->enclose(*speeds, position));
     return true;
   };
   // The ends first: they bound the next speeds the boxes between must stay within.

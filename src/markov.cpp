@@ -240,13 +240,13 @@ nlohmann::json to_json(const MarkovReport& r) {
     return nlohmann::json{{"lower", lo}, {"estimate", est}, {"upper", hi}};
   };
   nlohmann::json j = {{"bins", r.bins},
-          {"scale", r.scale},
-          {"distribution", std::string(to_string(r.distribution))},
-          {"speeds", r.speeds},
-          {"steps_to_fall", arrays(r.steps_to_fall)},
-          {"steps_to_goal", arrays(r.steps_to_goal)},
-          {"summary", summary_json(r.mean_steps_to_fall, r.fall_within_horizon_mean, r.fall_per_step_steady)},
-          {"seconds", r.seconds}};
+                      {"scale", r.scale},
+                      {"distribution", std::string(to_string(r.distribution))},
+                      {"speeds", r.speeds},
+                      {"steps_to_fall", arrays(r.steps_to_fall)},
+                      {"steps_to_goal", arrays(r.steps_to_goal)},
+                      {"summary", summary_json(r.mean_steps_to_fall, r.fall_within_horizon_mean, r.fall_per_step_steady)},
+                      {"seconds", r.seconds}};
   if (r.timed_out) j["timed_out"] = true;  // the layout otherwise
   return j;
 }

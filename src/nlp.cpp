@@ -437,8 +437,9 @@ NlpPoint from_wire(const WirePoint& w) {
 std::vector<NlpPoint> solve_all(const Config& config, const std::vector<double>& speeds, double target,
                                 const NlpOptions& options) {
   const Deadline limit(options.time_limit, "nlp");
-  StageProgress progress(options.progress, "nlp: target " + std::to_string(std::round(target * 1000) / 1000).substr(0, 5) + " rad/s, points solved",
-                         speeds.size());
+  char stage[64];
+  std::snprintf(stage, sizeof stage, "nlp: target %.3f rad/s, points solved", target);
+  StageProgress progress(options.progress, stage, speeds.size());
   // A point not started before the deadline is not solved.
   const auto solve = [&](Ipopt::IpoptApplication* app, std::size_t k) {
     if (!limit.passed()) return solve_with(app, config, speeds[k], target, options);

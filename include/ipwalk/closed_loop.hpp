@@ -73,6 +73,9 @@ class ClosedLoop {
   /// The applied inputs over measured speeds [lo, hi]: the chord of the
   /// interpolant, with its distance from it and the robot's rounding in the errors.
   CommandSegment segment(double lo, double hi) const;
+  /// True speeds of the cell [lo, hi] that a measurement in [y0, y1] can
+  /// come from (none: the measurements are out of the cell's reach).
+  std::optional<Interval> true_speeds(double lo, double hi, double y0, double y1) const;
   /// The piece's enclosure (built on first use), or null: unknown.
   const SegmentEnclosure* prepared(const Piece& piece) const;
   void build_runs(double widest);
