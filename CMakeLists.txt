@@ -22,6 +22,8 @@ find_package(CLI11 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
+# zlib (a dependency of matio): the .mat check inflates compressed elements.
+find_package(ZLIB REQUIRED)
 # SLEEF (libsleef-dev): vectorised cos/sin for the Monte Carlo simulator's
 # AVX2 path.
 pkg_check_modules(SLEEF REQUIRED IMPORTED_TARGET sleef)
@@ -36,6 +38,8 @@ add_library(ipwalk_core
   src/interval.cpp
   src/table.cpp
   src/io.cpp
+  src/io_mat.cpp
+  src/mat_elements.cpp
   src/progress.cpp
   src/closed_loop.cpp
   src/verify.cpp
@@ -79,7 +83,7 @@ target_compile_features(ipwalk_core PUBLIC cxx_std_20)
 target_compile_options(ipwalk_core PRIVATE ${IPWALK_WARNINGS} PUBLIC -fno-math-errno -ffp-contract=off)
 target_link_libraries(ipwalk_core
   PUBLIC Eigen3::Eigen Ceres::ceres Boost::boost Threads::Threads nlohmann_json::nlohmann_json
-  PRIVATE yaml-cpp PkgConfig::IPOPT PkgConfig::MATIO PkgConfig::SLEEF ${UMFPACK_LIBRARY})
+  PRIVATE yaml-cpp PkgConfig::IPOPT PkgConfig::MATIO ZLIB::ZLIB PkgConfig::SLEEF ${UMFPACK_LIBRARY})
 target_include_directories(ipwalk_core PRIVATE ${UMFPACK_INCLUDE_DIR})
 
 add_executable(ipwalk tools/ipwalk.cpp tools/plot_command.cpp)

@@ -1,5 +1,6 @@
 #include "ipwalk/io.hpp"
 #include "ipwalk/version.hpp"
+#include "ipwalk/detail/io_text.hpp"
 
 #include <algorithm>
 #include <array>
@@ -19,9 +20,8 @@
 #include <yaml-cpp/yaml.h>
 
 namespace ipwalk {
-namespace {
+namespace detail {
 
-/// The shortest text that reads back as x (0.6, not 0.59999999999999998).
 std::string format_double(double x) {
   std::array<char, 32> buf{};
   // Whole numbers as such (1000000000, not 1e+09).
@@ -38,6 +38,13 @@ std::string read_text(const std::string& path) {
   buffer << in.rdbuf();
   return buffer.str();
 }
+
+}  // namespace detail
+
+namespace {
+
+using detail::format_double;
+using detail::read_text;
 
 /// A YAML mapping with the keys that were read, to reject unknown ones.
 class YamlSection {
@@ -474,312 +481,6 @@ nlohmann::json table_to_json(const ControllerTable& table) {
   return {{"omega", table.speeds()}, {"p", table.push_off()}, {"phi", table.step_angle()}};
 }
 
-namespace {
-
-struct MatFile {
-  mat_t* handle = nullptr;
-  ~MatFile() {
-    if (handle) Mat_Close(handle);
-  }
-};
-struct MatVar {
-  matvar_t* var = nullptr;
-  ~MatVar() {
-    if (var) Mat_VarFree(var);
-  }
-};
-
-/// The struct's field table is what Mat_VarGetStructFieldByName walks: check
-/// it before asking (a file cut inside the field names leaves it half-built).
-void check_struct(const matvar_t* c, const std::string& source) {
-  const std::size_t fields = Mat_VarGetNumberOfFields(const_cast<matvar_t*>(c));
-  char* const* names = Mat_VarGetStructFieldnames(c);
-  bool ok = c->rank == 2 && c->dims && c->dims[0] == 1 && c->dims[1] == 1 && fields >= 1 && fields <= 64 && names &&
-            c->data && c->data_size == sizeof(matvar_t*) && c->nbytes >= fields * sizeof(matvar_t*);
-  for (std::size_t i = 0; ok && i < fields; ++i) ok = names[i] != nullptr;
-  if (!ok) throw InputError(source + ": variable 'C' is not a well-formed 1 x 1 struct (damaged or truncated file)");
-}
-
-std::vector<double> mat_field(matvar_t* c, const char* name, const std::string& source, std::size_t* rows,
-                              std::size_t* cols) {
-  matvar_t* field = Mat_VarGetStructFieldByName(c, name, 0);
-  if (!field) throw InputError(source + ": struct 'C' has no field '" + name + "'");
-  if (field->class_type != MAT_C_DOUBLE || field->isComplex || field->rank != 2 || !field->dims || !field->data) {
-    throw InputError(source + ": field 'C." + name + "' must be a real double matrix");
-  }
-  *rows = field->dims[0];
-  *cols = field->dims[1];
-  // A short read leaves the data shorter than its dimensions say.
-  const std::size_t count = (*rows) * (*cols);
-  if ((*cols != 0 && count / *cols != *rows) || field->data_size != sizeof(double) ||
-      field->nbytes < count * sizeof(double)) {
-    throw InputError(source + ": field 'C." + name + "' holds fewer values than its " + std::to_string(*rows) + " x " +
-                     std::to_string(*cols) + " dimensions (damaged or truncated file)");
-  }
-  const auto* data = static_cast<const double*>(field->data);
-  return std::vector<double>(data, data + count);
-}
-
-/// A level-5 MAT file is a 128-byte header and a sequence of tagged
-/// elements (8-byte tag: type, byte count). Every element must lie inside
-/// the file, and every subelement of an array inside the array: matio reads
-/// past the end of a truncated one and returns whatever memory held, and
-/// trusts a byte count to allocate (MAT-File Format, "Data Element Format").
-/// Compressed elements (miCOMPRESSED) are checked only as a whole.
-constexpr std::uint32_t kMiMatrix = 14, kMiInt32 = 5, kSparseClass = 5;
-
-/// An uncompressed array (element at byte `at`, `size` bytes): flags, then
-/// its dimensions. matio allocates (and for structs clears) one slot per
-/// element before reading any: every element takes at least a byte of the
-/// file, so more elements than bytes is a damaged file, refused before
-/// matio spends minutes and gigabytes on it.
-template <typename Word>
-std::optional<std::size_t> check_array_dims(const std::string& path, std::size_t at, std::size_t size, const Word& word) {
-  if (size < 24 || word(at + 8) != 6 || word(at + 12) != 8) return std::nullopt;  // no array flags: matio decides
-  const std::uint32_t array_class = word(at + 16) & 0xFF;
-  std::uint32_t dims_tag = word(at + 24), dims_bytes = 0;
-  std::size_t first = at + 32;
-  if ((dims_tag >> 16) != 0) {  // small element: the dimensions inside the tag
-    dims_bytes = dims_tag >> 16;
-    dims_tag &= 0xFFFF;
-    first = at + 28;
-  } else {
-    dims_bytes = word(at + 28);
-  }
-  if (dims_tag != kMiInt32 || array_class == kSparseClass || dims_bytes > size) return std::nullopt;
-  std::size_t count = 1;
-  for (std::size_t d = 0; d + 4 <= dims_bytes && first + d + 4 <= at + 8 + size; d += 4) {
-    const std::uint32_t n = word(first + d);
-    if (n != 0 && count > size / n) {
-      throw InputError(path + ": damaged MATLAB file (the array at byte " + std::to_string(at) +
-                       " claims more elements than its " + std::to_string(size) + " bytes can hold)");
-    }
-    count *= n;
-  }
-  return count;
-}
-
-/// Bytes per value of a numeric data type (0: not numeric).
-std::size_t value_bytes(std::uint32_t type) {
-  switch (type) {
-    case 1: case 2: return 1;          // miINT8, miUINT8
-    case 3: case 4: return 2;          // miINT16, miUINT16
-    case 5: case 6: case 7: return 4;  // miINT32, miUINT32, miSINGLE
-    case 9: case 12: case 13: return 8;  // miDOUBLE, miINT64, miUINT64
-    default: return 0;
-  }
-}
-
-/// A numeric array's real part (its fourth subelement) holds at least as
-/// many values as its dimensions say: matio reads by the dimensions, on
-/// into whatever follows (the next field, or past the end of the file).
-template <typename Word>
-void check_numeric_data(const std::string& path, std::size_t at, std::size_t size, std::size_t count, const Word& word) {
-  const std::uint32_t array_class = word(at + 16) & 0xFF;
-  if (array_class < 6 || array_class > 15 || count == 0) return;  // mxDOUBLE_CLASS .. mxUINT64_CLASS
-  std::size_t sub = at + 8;
-  for (int i = 0; i < 3 && sub + 8 <= at + 8 + size; ++i) {
-    const std::uint32_t tag = word(sub);
-    sub += (tag >> 16) != 0 ? 8 : (8 + word(sub + 4) + 7) / 8 * 8;
-  }
-  std::uint32_t type = 0, bytes = 0;
-  if (sub + 8 <= at + 8 + size) {
-    type = word(sub);
-    bytes = (type >> 16) != 0 ? type >> 16 : word(sub + 4);
-    type &= 0xFFFF;
-  }
-  const std::size_t each = value_bytes(type);
-  if (each == 0 || bytes / each < count) {
-    throw InputError(path + ": damaged MATLAB file (the array at byte " + std::to_string(at) + " has " +
-                     std::to_string(count) + " elements but its data holds " +
-                     std::to_string(each ? bytes / each : 0) + ")");
-  }
-}
-
-/// Every element in [at, end) lies inside it, and so, recursively, does every
-/// subelement of an array (8-byte aligned; a small element is one 8-byte tag).
-template <typename Word>
-void check_elements(const std::string& path, std::size_t at, std::size_t end, bool nested, int depth, const Word& word) {
-  if (depth > 32) throw InputError(path + ": damaged MATLAB file (arrays nested more than 32 deep)");
-  while (at < end) {
-    if (end - at < 8) throw InputError(path + ": truncated MATLAB file (a partial element tag at byte " + std::to_string(at) + ")");
-    const std::uint32_t type = word(at);
-    if ((type >> 16) != 0) {  // small element: its data inside the tag
-      at += 8;
-      continue;
-    }
-    const std::size_t size = word(at + 4);
-    if (size > end - at - 8) {
-      throw InputError(path + ": truncated MATLAB file (the element at byte " + std::to_string(at) + " needs " +
-                       std::to_string(size + 8) + " bytes, " + std::to_string(end - at) + " are left)");
-    }
-    if (type == kMiMatrix) {
-      const std::optional<std::size_t> count = check_array_dims(path, at, size, word);
-      check_elements(path, at + 8, at + 8 + size, true, depth + 1, word);
-      if (count) check_numeric_data(path, at, size, *count, word);
-    }
-    at += nested ? (8 + size + 7) / 8 * 8 : 8 + size;
-  }
-}
-
-void check_mat5_elements(const std::string& path) {
-  const std::string bytes = read_text(path);
-  if (bytes.size() < 128) throw InputError(path + ": not a MATLAB file (" + std::to_string(bytes.size()) + " bytes)");
-  const bool swap = bytes[126] == 'M' && bytes[127] == 'I';
-  // Level 4 files cannot hold a struct (and matio allocates whatever their
-  // 20-byte header claims): only level 5 and 7.3 headers are read.
-  if (!swap && !(bytes[126] == 'I' && bytes[127] == 'M')) {
-    throw InputError(path + ": not a MATLAB level 5 or 7.3 file (the struct C needs one)");
-  }
-  const auto word = [&](std::size_t at) {
-    std::uint32_t v = 0;
-    std::memcpy(&v, bytes.data() + at, 4);
-    return swap ? __builtin_bswap32(v) : v;
-  };
-  const std::uint32_t version = (word(124) >> (swap ? 16 : 0)) & 0xFFFF;
-  if (version == 0x0200) return;  // 7.3: an HDF5 file, read by matio through HDF5
-  check_elements(path, 128, bytes.size(), false, 0, word);
-}
-
-}  // namespace
-
-MatTables read_mat(const std::string& path) {
-  check_mat5_elements(path);
-  MatFile file{Mat_Open(path.c_str(), MAT_ACC_RDONLY)};
-  if (!file.handle) throw InputError(path + ": cannot open as a MATLAB file");
-  MatVar c{Mat_VarRead(file.handle, "C")};
-  if (!c.var) throw InputError(path + ": no variable 'C' (expected the struct C with wMeasured, wTarget, p, phi)");
-  if (c.var->class_type != MAT_C_STRUCT) throw InputError(path + ": variable 'C' is not a struct");
-  check_struct(c.var, path);
-  std::size_t r = 0, k = 0;
-  MatTables out;
-  out.speeds = mat_field(c.var, "wMeasured", path, &r, &k);
-  if (std::min(r, k) != 1) throw InputError(path + ": field 'C.wMeasured' must be a vector, got " + std::to_string(r) + " x " + std::to_string(k));
-  out.targets = mat_field(c.var, "wTarget", path, &r, &k);
-  if (std::min(r, k) != 1) throw InputError(path + ": field 'C.wTarget' must be a vector, got " + std::to_string(r) + " x " + std::to_string(k));
-  for (std::size_t j = 0; j < out.targets.size(); ++j) {
-    if (!std::isfinite(out.targets[j])) {
-      throw InputError(path + ": field 'C.wTarget(" + std::to_string(j + 1) + ")' = " + format_double(out.targets[j]) +
-                       " is not finite");
-    }
-  }
-  const std::size_t n = out.speeds.size(), targets = out.targets.size();
-  if (n > kMaxTableRows || targets > kMaxTargets) {
-    throw InputError(path + ": " + std::to_string(n) + " speeds x " + std::to_string(targets) + " targets, at most " +
-                     std::to_string(kMaxTableRows) + " x " + std::to_string(kMaxTargets) + " are allowed");
-  }
-  for (const char* name : {"p", "phi"}) {
-    const std::vector<double> m = mat_field(c.var, name, path, &r, &k);
-    if (r != n || k != targets) {
-      throw InputError(path + ": field 'C." + name + "' must be " + std::to_string(n) + " x " + std::to_string(targets) +
-                       " (wMeasured x wTarget), got " + std::to_string(r) + " x " + std::to_string(k));
-    }
-    auto& dest = std::string(name) == "p" ? out.push_off : out.step_angle;
-    dest.assign(targets, std::vector<double>(n));
-    for (std::size_t j = 0; j < targets; ++j)
-      for (std::size_t i = 0; i < n; ++i) dest[j][i] = m[i + j * n];  // column-major
-  }
-  return out;
-}
-
-namespace {
-
-/// A JSON value as a MATLAB value: object -> struct, number -> double, array
-/// of numbers (null: NaN) -> row vector, string -> char; null for anything
-/// else (left out).
-matvar_t* mat_of_json(const nlohmann::json& j, const std::string& path) {
-  std::size_t dims[2] = {1, 1};
-  if (j.is_number()) {
-    double x = j.get<double>();
-    return Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, &x, 0);
-  }
-  if (j.is_string()) {
-    std::string text = j.get<std::string>();
-    dims[1] = text.size();
-    return Mat_VarCreate(nullptr, MAT_C_CHAR, MAT_T_UINT8, 2, dims, text.data(), 0);
-  }
-  if (j.is_array()) {
-    std::vector<double> row;
-    for (const nlohmann::json& x : j) {
-      if (!x.is_number() && !x.is_null()) return nullptr;
-      row.push_back(x.is_number() ? x.get<double>() : std::numeric_limits<double>::quiet_NaN());
-    }
-    dims[1] = row.size();
-    return Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, row.data(), 0);
-  }
-  if (!j.is_object()) return nullptr;
-  std::vector<std::string> names;
-  for (auto it = j.begin(); it != j.end(); ++it) names.push_back(it.key());
-  std::vector<const char*> fields;
-  for (const std::string& n : names) fields.push_back(n.c_str());
-  matvar_t* s = Mat_VarCreateStruct(nullptr, 2, dims, fields.data(), static_cast<unsigned>(fields.size()));
-  if (!s) throw InputError(path + ": cannot build a MATLAB struct");
-  for (const std::string& n : names) {
-    if (matvar_t* v = mat_of_json(j[n], path)) Mat_VarSetStructFieldByName(s, n.c_str(), 0, v);
-  }
-  return s;
-}
-
-}  // namespace
-
-void write_mat(const std::string& path, const MatTables& t) {
-  const std::size_t n = t.speeds.size(), k = t.targets.size();
-  if (t.push_off.size() != k || t.step_angle.size() != k) throw InputError(path + ": p and phi need one column per target");
-  std::vector<double> p(n * k), phi(n * k);
-  for (std::size_t j = 0; j < k; ++j) {
-    if (t.push_off[j].size() != n || t.step_angle[j].size() != n) throw InputError(path + ": every column needs one value per speed");
-    for (std::size_t i = 0; i < n; ++i) {
-      p[i + j * n] = t.push_off[j][i];
-      phi[i + j * n] = t.step_angle[j][i];
-    }
-  }
-  MatFile file{Mat_CreateVer(path.c_str(), nullptr, MAT_FT_MAT5)};
-  if (!file.handle) throw InputError(path + ": cannot create MATLAB file");
-  std::vector<const char*> fields = {"wMeasured", "wTarget", "p", "phi"};
-  if (!t.config.is_null()) fields.push_back("config");
-  if (!t.stability.is_null()) fields.push_back("stability");
-  std::size_t struct_dims[2] = {1, 1};
-  MatVar c{Mat_VarCreateStruct("C", 2, struct_dims, fields.data(), static_cast<unsigned>(fields.size()))};
-  const auto add = [&](const char* name, std::vector<double> data, std::size_t rows, std::size_t cols) {
-    std::size_t dims[2] = {rows, cols};
-    // MAT_F_DONT_COPY_DATA would alias our buffer; let matio copy it.
-    matvar_t* v = Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, data.data(), 0);
-    Mat_VarSetStructFieldByName(c.var, name, 0, v);
-  };
-  add("wMeasured", t.speeds, n, 1);
-  add("wTarget", t.targets, 1, k);
-  add("p", p, n, k);
-  add("phi", phi, n, k);
-  if (!t.config.is_null()) Mat_VarSetStructFieldByName(c.var, "config", 0, mat_of_json(t.config, path));
-  if (!t.stability.is_null()) Mat_VarSetStructFieldByName(c.var, "stability", 0, mat_of_json(t.stability, path));
-  if (Mat_VarWrite(file.handle, c.var, MAT_COMPRESSION_NONE) != 0) throw InputError(path + ": writing struct C failed");
-}
-
-ControllerTable mat_column(const MatTables& t, std::size_t j, const std::string& source) {
-  if (j >= t.targets.size()) throw InputError(source + ": no target column " + std::to_string(j));
-  return ControllerTable(t.speeds, t.push_off[j], t.step_angle[j], source + " (C, target " + format_double(t.targets[j]) + ")");
-}
-
-std::size_t nearest_target(const std::vector<double>& targets, std::optional<double> target) {
-  std::size_t best = 0;
-  if (!target) return best;
-  if (!std::isfinite(*target)) throw InputError("--target " + format_double(*target) + " is not finite");
-  for (std::size_t j = 1; j < targets.size(); ++j) {
-    if (std::abs(targets[j] - *target) < std::abs(targets[best] - *target)) best = j;
-  }
-  return best;
-}
-
-std::size_t mat_target_index(const MatTables& tables, std::optional<double> target, const std::string& source) {
-  if (tables.targets.empty()) throw InputError(source + ": field 'C.wTarget' is empty");
-  if (!target && tables.targets.size() > 1) {
-    std::string columns;
-    for (double w : tables.targets) columns += (columns.empty() ? "" : ", ") + format_double(w);
-    throw InputError(source + ": holds " + std::to_string(tables.targets.size()) + " tables (wTarget = " + columns +
-                     " rad/s); pick one with --target");
-  }
-  return nearest_target(tables.targets, target);
-}
 
 std::optional<double> parse_finite(const std::string& text) {
   std::size_t used = 0;

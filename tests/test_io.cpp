@@ -14,6 +14,7 @@
 
 #include <gtest/gtest.h>
 #include <matio.h>
+#include <zlib.h>
 
 #include "fixtures.hpp"
 
@@ -341,7 +342,8 @@ TEST_F(MatFiles, DamagedCountsAreRefusedBeforeMatioReads) {
   ASSERT_EQ(u32(0xbc), 40u);
   ASSERT_EQ(u32(0x108), 10u);
   for (const auto& [at, value, words] : std::vector<std::tuple<std::size_t, std::uint32_t, std::string>>{
-           {0xa0, 0x00380001u, "claims more elements"}, {0xbc, 0xbac30028u, "needs"}, {0x108, 11u, "data holds 10"}}) {
+           {0xa0, 0x00380001u, "claims more elements"}, {0xa0, 100u, "claims 100 x 4 values"},
+           {0xbc, 0xbac30028u, "needs"}, {0x108, 11u, "data holds 10"}}) {
     std::string damaged = bytes;
     std::memcpy(damaged.data() + at, &value, 4);
     const std::string file = path("damaged.mat");
@@ -364,6 +366,50 @@ TEST_F(MatFiles, DamagedCountsAreRefusedBeforeMatioReads) {
       ADD_FAILURE() << "read " << name;
     } catch (const InputError& e) {
       EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+  }
+}
+
+// Found by tests/fuzz/fuzz_mat in CI: a compressed element (miCOMPRESSED,
+// as MATLAB's -v7 writes) was checked only as a whole, so dimensions inside
+// it reached matio unchecked (2.2 GB for one 40 kB input). Its content is
+// now inflated and checked like the rest; a sound compressed file still reads.
+TEST_F(MatFiles, CompressedElementsAreCheckedInside) {
+  const std::string whole = path("plain.mat");
+  write_mat(whole, ten_nodes(1.2786711852544423));
+  std::ifstream in(whole, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // The file's one element (struct C), deflated into one miCOMPRESSED element.
+  const auto compressed_file = [&](const std::string& element, std::size_t keep) {
+    uLongf size = compressBound(static_cast<uLong>(element.size()));
+    std::string z(size, '\0');
+    EXPECT_EQ(compress(reinterpret_cast<Bytef*>(z.data()), &size, reinterpret_cast<const Bytef*>(element.data()),
+                       static_cast<uLong>(element.size())), Z_OK);
+    z.resize(std::min<std::size_t>(size, keep));
+    const std::uint32_t tag[2] = {15u, static_cast<std::uint32_t>(z.size())};
+    std::string out = bytes.substr(0, 128);
+    out.append(reinterpret_cast<const char*>(tag), 8);
+    const std::string file = path("compressed.mat");
+    std::ofstream(file, std::ios::binary | std::ios::trunc) << out + z;
+    return file;
+  };
+  const std::string element = bytes.substr(128);
+  const ControllerTable sound = read_table(compressed_file(element, element.size() * 2));
+  EXPECT_EQ(sound.speeds(), read_table(whole).speeds());
+  EXPECT_EQ(sound.push_off(), read_table(whole).push_off());
+  // The struct's dimensions (1 x 3.7 million) and the first field's rows (11
+  // for 10 values), each inside the compressed element; and a cut stream.
+  for (const auto& [at, value, words] : std::vector<std::tuple<std::size_t, std::uint32_t, std::string>>{
+           {0xa0, 0x00380001u, "claims more elements"}, {0x108, 11u, "data holds 10"}, {0, 0u, "cut short"}}) {
+    std::string damaged = element;
+    if (at != 0) std::memcpy(damaged.data() + at - 128, &value, 4);
+    const std::string file = compressed_file(damaged, at != 0 ? damaged.size() * 2 : 40);
+    try {
+      read_table(file);
+      ADD_FAILURE() << "read a compressed file with " << value << " at byte " << at;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("compressed.mat"), std::string::npos) << e.what();
     }
   }
 }

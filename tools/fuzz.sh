@@ -25,8 +25,8 @@ rm -f "$out/generated/include/ipwalk/version.hpp.new"
 flags=(-std=c++20 -O1 -g -fno-omit-frame-pointer -fno-math-errno -ffp-contract=off -DNDEBUG
        -fsanitize=address,undefined -fno-sanitize-recover=undefined
        -Iinclude -I"$out/generated/include" $(pkg-config --cflags eigen3 matio))
-libs=(-lyaml-cpp $(pkg-config --libs matio))
-sources=(src/model.cpp src/table.cpp src/io.cpp)
+libs=(-lyaml-cpp $(pkg-config --libs matio) -lz)
+sources=(src/model.cpp src/table.cpp src/io.cpp src/io_mat.cpp src/mat_elements.cpp)
 harnesses=(config csv json mat)
 
 # Rebuild an object when its source or any header is newer.

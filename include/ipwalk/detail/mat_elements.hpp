@@ -1,0 +1,14 @@
+// Internal: the structural check of a MATLAB file before matio reads it.
+#pragma once
+
+#include <string>
+
+namespace ipwalk::detail {
+
+/// Throws InputError (naming `path`) unless every element of the level-5
+/// MAT file `bytes` lies inside the file and every array's dimensions and
+/// data agree with its size, inside compressed elements too. A level 7.3
+/// (HDF5) file passes unchecked; a level 4 file is refused.
+void check_mat_elements(const std::string& path, const std::string& bytes);
+
+}  // namespace ipwalk::detail

@@ -1,0 +1,206 @@
+// The MATLAB .mat tables of io.hpp: the authors' struct C, read (after the
+// structural check of detail/mat_elements.hpp) and written with matio.
+#include <cmath>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <matio.h>
+#include <nlohmann/json.hpp>
+
+#include "ipwalk/detail/io_text.hpp"
+#include "ipwalk/detail/mat_elements.hpp"
+#include "ipwalk/io.hpp"
+
+namespace ipwalk {
+
+using detail::format_double;
+using detail::read_text;
+
+namespace {
+
+struct MatFile {
+  mat_t* handle = nullptr;
+  ~MatFile() {
+    if (handle) Mat_Close(handle);
+  }
+};
+struct MatVar {
+  matvar_t* var = nullptr;
+  ~MatVar() {
+    if (var) Mat_VarFree(var);
+  }
+};
+
+/// The struct's field table is what Mat_VarGetStructFieldByName walks: check
+/// it before asking (a file cut inside the field names leaves it half-built).
+void check_struct(const matvar_t* c, const std::string& source) {
+  const std::size_t fields = Mat_VarGetNumberOfFields(const_cast<matvar_t*>(c));
+  char* const* names = Mat_VarGetStructFieldnames(c);
+  bool ok = c->rank == 2 && c->dims && c->dims[0] == 1 && c->dims[1] == 1 && fields >= 1 && fields <= 64 && names &&
+            c->data && c->data_size == sizeof(matvar_t*) && c->nbytes >= fields * sizeof(matvar_t*);
+  for (std::size_t i = 0; ok && i < fields; ++i) ok = names[i] != nullptr;
+  if (!ok) throw InputError(source + ": variable 'C' is not a well-formed 1 x 1 struct (damaged or truncated file)");
+}
+
+std::vector<double> mat_field(matvar_t* c, const char* name, const std::string& source, std::size_t* rows,
+                              std::size_t* cols) {
+  matvar_t* field = Mat_VarGetStructFieldByName(c, name, 0);
+  if (!field) throw InputError(source + ": struct 'C' has no field '" + name + "'");
+  if (field->class_type != MAT_C_DOUBLE || field->isComplex || field->rank != 2 || !field->dims || !field->data) {
+    throw InputError(source + ": field 'C." + name + "' must be a real double matrix");
+  }
+  *rows = field->dims[0];
+  *cols = field->dims[1];
+  // A short read leaves the data shorter than its dimensions say.
+  const std::size_t count = (*rows) * (*cols);
+  if ((*cols != 0 && count / *cols != *rows) || field->data_size != sizeof(double) ||
+      field->nbytes < count * sizeof(double)) {
+    throw InputError(source + ": field 'C." + name + "' holds fewer values than its " + std::to_string(*rows) + " x " +
+                     std::to_string(*cols) + " dimensions (damaged or truncated file)");
+  }
+  const auto* data = static_cast<const double*>(field->data);
+  return std::vector<double>(data, data + count);
+}
+
+}  // namespace
+
+MatTables read_mat(const std::string& path) {
+  detail::check_mat_elements(path, read_text(path));
+  MatFile file{Mat_Open(path.c_str(), MAT_ACC_RDONLY)};
+  if (!file.handle) throw InputError(path + ": cannot open as a MATLAB file");
+  MatVar c{Mat_VarRead(file.handle, "C")};
+  if (!c.var) throw InputError(path + ": no variable 'C' (expected the struct C with wMeasured, wTarget, p, phi)");
+  if (c.var->class_type != MAT_C_STRUCT) throw InputError(path + ": variable 'C' is not a struct");
+  check_struct(c.var, path);
+  std::size_t r = 0, k = 0;
+  MatTables out;
+  out.speeds = mat_field(c.var, "wMeasured", path, &r, &k);
+  if (std::min(r, k) != 1) throw InputError(path + ": field 'C.wMeasured' must be a vector, got " + std::to_string(r) + " x " + std::to_string(k));
+  out.targets = mat_field(c.var, "wTarget", path, &r, &k);
+  if (std::min(r, k) != 1) throw InputError(path + ": field 'C.wTarget' must be a vector, got " + std::to_string(r) + " x " + std::to_string(k));
+  for (std::size_t j = 0; j < out.targets.size(); ++j) {
+    if (!std::isfinite(out.targets[j])) {
+      throw InputError(path + ": field 'C.wTarget(" + std::to_string(j + 1) + ")' = " + format_double(out.targets[j]) +
+                       " is not finite");
+    }
+  }
+  const std::size_t n = out.speeds.size(), targets = out.targets.size();
+  if (n > kMaxTableRows || targets > kMaxTargets) {
+    throw InputError(path + ": " + std::to_string(n) + " speeds x " + std::to_string(targets) + " targets, at most " +
+                     std::to_string(kMaxTableRows) + " x " + std::to_string(kMaxTargets) + " are allowed");
+  }
+  for (const char* name : {"p", "phi"}) {
+    const std::vector<double> m = mat_field(c.var, name, path, &r, &k);
+    if (r != n || k != targets) {
+      throw InputError(path + ": field 'C." + name + "' must be " + std::to_string(n) + " x " + std::to_string(targets) +
+                       " (wMeasured x wTarget), got " + std::to_string(r) + " x " + std::to_string(k));
+    }
+    auto& dest = std::string(name) == "p" ? out.push_off : out.step_angle;
+    dest.assign(targets, std::vector<double>(n));
+    for (std::size_t j = 0; j < targets; ++j)
+      for (std::size_t i = 0; i < n; ++i) dest[j][i] = m[i + j * n];  // column-major
+  }
+  return out;
+}
+
+namespace {
+
+/// A JSON value as a MATLAB value: object -> struct, number -> double, array
+/// of numbers (null: NaN) -> row vector, string -> char; null for anything
+/// else (left out).
+matvar_t* mat_of_json(const nlohmann::json& j, const std::string& path) {
+  std::size_t dims[2] = {1, 1};
+  if (j.is_number()) {
+    double x = j.get<double>();
+    return Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, &x, 0);
+  }
+  if (j.is_string()) {
+    std::string text = j.get<std::string>();
+    dims[1] = text.size();
+    return Mat_VarCreate(nullptr, MAT_C_CHAR, MAT_T_UINT8, 2, dims, text.data(), 0);
+  }
+  if (j.is_array()) {
+    std::vector<double> row;
+    for (const nlohmann::json& x : j) {
+      if (!x.is_number() && !x.is_null()) return nullptr;
+      row.push_back(x.is_number() ? x.get<double>() : std::numeric_limits<double>::quiet_NaN());
+    }
+    dims[1] = row.size();
+    return Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, row.data(), 0);
+  }
+  if (!j.is_object()) return nullptr;
+  std::vector<std::string> names;
+  for (auto it = j.begin(); it != j.end(); ++it) names.push_back(it.key());
+  std::vector<const char*> fields;
+  for (const std::string& n : names) fields.push_back(n.c_str());
+  matvar_t* s = Mat_VarCreateStruct(nullptr, 2, dims, fields.data(), static_cast<unsigned>(fields.size()));
+  if (!s) throw InputError(path + ": cannot build a MATLAB struct");
+  for (const std::string& n : names) {
+    if (matvar_t* v = mat_of_json(j[n], path)) Mat_VarSetStructFieldByName(s, n.c_str(), 0, v);
+  }
+  return s;
+}
+
+}  // namespace
+
+void write_mat(const std::string& path, const MatTables& t) {
+  const std::size_t n = t.speeds.size(), k = t.targets.size();
+  if (t.push_off.size() != k || t.step_angle.size() != k) throw InputError(path + ": p and phi need one column per target");
+  std::vector<double> p(n * k), phi(n * k);
+  for (std::size_t j = 0; j < k; ++j) {
+    if (t.push_off[j].size() != n || t.step_angle[j].size() != n) throw InputError(path + ": every column needs one value per speed");
+    for (std::size_t i = 0; i < n; ++i) {
+      p[i + j * n] = t.push_off[j][i];
+      phi[i + j * n] = t.step_angle[j][i];
+    }
+  }
+  MatFile file{Mat_CreateVer(path.c_str(), nullptr, MAT_FT_MAT5)};
+  if (!file.handle) throw InputError(path + ": cannot create MATLAB file");
+  std::vector<const char*> fields = {"wMeasured", "wTarget", "p", "phi"};
+  if (!t.config.is_null()) fields.push_back("config");
+  if (!t.stability.is_null()) fields.push_back("stability");
+  std::size_t struct_dims[2] = {1, 1};
+  MatVar c{Mat_VarCreateStruct("C", 2, struct_dims, fields.data(), static_cast<unsigned>(fields.size()))};
+  const auto add = [&](const char* name, std::vector<double> data, std::size_t rows, std::size_t cols) {
+    std::size_t dims[2] = {rows, cols};
+    // MAT_F_DONT_COPY_DATA would alias our buffer; let matio copy it.
+    matvar_t* v = Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, data.data(), 0);
+    Mat_VarSetStructFieldByName(c.var, name, 0, v);
+  };
+  add("wMeasured", t.speeds, n, 1);
+  add("wTarget", t.targets, 1, k);
+  add("p", p, n, k);
+  add("phi", phi, n, k);
+  if (!t.config.is_null()) Mat_VarSetStructFieldByName(c.var, "config", 0, mat_of_json(t.config, path));
+  if (!t.stability.is_null()) Mat_VarSetStructFieldByName(c.var, "stability", 0, mat_of_json(t.stability, path));
+  if (Mat_VarWrite(file.handle, c.var, MAT_COMPRESSION_NONE) != 0) throw InputError(path + ": writing struct C failed");
+}
+
+ControllerTable mat_column(const MatTables& t, std::size_t j, const std::string& source) {
+  if (j >= t.targets.size()) throw InputError(source + ": no target column " + std::to_string(j));
+  return ControllerTable(t.speeds, t.push_off[j], t.step_angle[j], source + " (C, target " + format_double(t.targets[j]) + ")");
+}
+
+std::size_t nearest_target(const std::vector<double>& targets, std::optional<double> target) {
+  std::size_t best = 0;
+  if (!target) return best;
+  if (!std::isfinite(*target)) throw InputError("--target " + format_double(*target) + " is not finite");
+  for (std::size_t j = 1; j < targets.size(); ++j) {
+    if (std::abs(targets[j] - *target) < std::abs(targets[best] - *target)) best = j;
+  }
+  return best;
+}
+
+std::size_t mat_target_index(const MatTables& tables, std::optional<double> target, const std::string& source) {
+  if (tables.targets.empty()) throw InputError(source + ": field 'C.wTarget' is empty");
+  if (!target && tables.targets.size() > 1) {
+    std::string columns;
+    for (double w : tables.targets) columns += (columns.empty() ? "" : ", ") + format_double(w);
+    throw InputError(source + ": holds " + std::to_string(tables.targets.size()) + " tables (wTarget = " + columns +
+                     " rad/s); pick one with --target");
+  }
+  return nearest_target(tables.targets, target);
+}
+
+}  // namespace ipwalk
