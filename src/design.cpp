@@ -76,7 +76,17 @@ DesignedController design_target(const Config& config, const WindowModel& model,
   out.target = target;
   out.max_steps = options.max_steps;
   const FrontOptions fo = design_front_options(config, design_resolution(config), verify_options);
+  // The time limit is checked between the engine's stages: past it, what is
+  // left undone is unknown (no table, or the best certified one so far).
+  const auto timed_out = [&](DesignedController& c) {
+    if (Clock::now() <= verify_options.deadline) return false;
+    c.note = "time limit reached during the design";
+    c.timed_out = true;
+    c.seconds = since(start);
+    return true;
+  };
   out.narrowest = narrowest_invariant_goal(model, target, fo);
+  if (timed_out(out)) return out;
   if (!out.narrowest) {
     out.note = "the design engine finds no invariant goal set around the target";
     out.seconds = since(start);
@@ -89,10 +99,12 @@ DesignedController design_target(const Config& config, const WindowModel& model,
     p.width = width_of(g.goal);
     out.front.push_back(p);
   }
+  if (timed_out(out)) return out;
   if (options.certify_front) {
     VerifyOptions quick = verify_options;
     quick.search = false;
     for (FrontPoint& p : out.front) {
+      if (timed_out(out)) return out;
       const DesignedController c = certify_goal(config, model, fo, target, p.goal_set, true,
                                                 options.max_nodes.value_or(config.engine.max_nodes), quick);
       p.certified = c.table && c.certificate.certified;
@@ -129,6 +141,7 @@ DesignedController design_target(const Config& config, const WindowModel& model,
   // lies. The first ring then enters that, and the goal is re-chosen for it.
   FrontOptions entering = fo;
   for (int attempt = 0; attempt <= options.attempts && goal; ++attempt) {
+    if (attempt > 0 && Clock::now() > verify_options.deadline) break;  // keep the best so far
     DesignedController c = certify_goal(config, model, entering, target, goal->goal, true, max_nodes, quick);
     c.name = out.name;
     c.max_steps = out.max_steps;
@@ -161,6 +174,7 @@ DesignedController design_target(const Config& config, const WindowModel& model,
       if (g && (!options.max_steps || g->steps <= *options.max_steps)) goal = g;
     }
   }
+  if (!best && timed_out(out)) return out;
   if (!best) {
     out.note = "no table within " + std::to_string(max_nodes) + " nodes";
     out.seconds = since(start);
@@ -180,6 +194,7 @@ DesignedController design_target(const Config& config, const WindowModel& model,
                                                " worst-case steps, not the " + std::to_string(*options.max_steps) +
                                                " asked";
   }
+  result.timed_out = result.timed_out || result.certificate.timed_out;
   result.seconds = since(start);
   return result;
 }
@@ -291,13 +306,15 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
   verify_options.threads = 1;
   // Per target two jobs: the design and the proved lower bound.
   std::vector<std::optional<GoalBound>> bounds(targets.size());
+  std::optional<BoundOptions> bound_options = options.bound;
+  if (bound_options) bound_options->deadline = std::min(bound_options->deadline, verify_options.deadline);
   const std::size_t jobs = options.bound ? 2 * targets.size() : targets.size();
   detail::parallel_for(jobs, options.threads, [&](std::size_t job) {
     const std::size_t k = job % targets.size();
     if (job < targets.size()) {
       report.controllers[k] = design_target(config, model, targets[k], options, verify_options);
     } else {
-      bounds[k] = width_lower_bound(config, targets[k], *options.bound);
+      bounds[k] = width_lower_bound(config, targets[k], *bound_options);
     }
   });
   for (std::size_t k = 0; k < targets.size(); ++k) report.controllers[k].width_bound = bounds[k];
@@ -348,6 +365,7 @@ nlohmann::json summary_json(const DesignedController& c) {
                       {"front", front_json(c)},
                       {"nodes", c.table ? nlohmann::json(c.table->size()) : nlohmann::json()},
                       {"table", c.table ? table_to_json(*c.table) : nlohmann::json()},
+                      {"timed_out", c.timed_out},
                       {"seconds", c.seconds}};
   if (!c.note.empty()) j["note"] = c.note;
   return j;

@@ -1,6 +1,9 @@
 #include "ipwalk/interval.hpp"
 
+#include "ipwalk/detail/parallel.hpp"
+
 #include <algorithm>
+#include <bit>
 #include <tuple>
 
 namespace ipwalk {
@@ -146,9 +149,43 @@ Interval push_face(const Interval& error, int end) {
 struct SegmentEnclosure::Memo {
   using Key = std::array<double, 4>;
   static Key key(const Interval& a, const Interval& b) { return {a.lower(), a.upper(), b.lower(), b.upper()}; }
+  /// The bit patterns of keys, hashed (a key holding NaN or -0 may be missed and computed again: harmless).
+  struct Hash {
+    std::size_t operator()(const std::array<double, 8>& k) const {
+      std::uint64_t h = 0;
+      for (double x : k) h = detail::splitmix64_mix<std::uint64_t>(h ^ std::bit_cast<std::uint64_t>(x));
+      return static_cast<std::size_t>(h);
+    }
+  };
   std::vector<std::pair<Key, StepGeometry<SlopeInterval>>> slopes_geometry;
-  std::vector<std::pair<Key, StepGeometry<Interval>>> point_geometry;
-  std::vector<std::tuple<Key, Key, std::array<SlopeInterval, kQuantities>>> slopes;  ///< (box, speeds and push)
+  std::vector<Key> corner_keys;  ///< of the enclosure's corners_, in order
+  /// Slopes of every quantity, by (box, speeds and push): about 100 per
+  /// enclosure, found through an open-addressing table of their indices
+  /// (one allocation each instead of one per entry).
+  using SlopeKey = std::array<double, 8>;
+  std::vector<std::pair<SlopeKey, std::array<SlopeInterval, kQuantities>>> slopes;
+  std::vector<std::int32_t> slot = std::vector<std::int32_t>(512, -1);
+
+  /// The entry of `k`, made by `make` if new.
+  template <typename F>
+  const std::array<SlopeInterval, kQuantities>& slopes_of(const SlopeKey& k, F make) {
+    if (2 * (slopes.size() + 1) > slot.size()) {  // keep the table at most half full
+      slot.assign(2 * slot.size(), -1);
+      for (std::size_t i = 0; i < slopes.size(); ++i) slot[free_slot(slopes[i].first)] = static_cast<std::int32_t>(i);
+    }
+    const std::size_t at = free_slot(k);
+    if (slot[at] >= 0) return slopes[static_cast<std::size_t>(slot[at])].second;
+    slot[at] = static_cast<std::int32_t>(slopes.size());
+    slopes.emplace_back(k, make());
+    return slopes.back().second;
+  }
+  /// The slot holding `k`, or the empty one where it belongs (linear probing).
+  std::size_t free_slot(const SlopeKey& k) const {
+    const std::size_t mask = slot.size() - 1;
+    for (std::size_t at = Hash{}(k) & mask;; at = (at + 1) & mask) {
+      if (slot[at] < 0 || slopes[static_cast<std::size_t>(slot[at])].first == k) return at;
+    }
+  }
 
   template <typename V, typename F>
   static const auto& find(V& cache, const Key& k, F make) {
@@ -192,23 +229,29 @@ SegmentEnclosure::SegmentEnclosure(const CommandSegment& segment, const Walker& 
     }
   }
   Memo memo;
-  memo.slopes.reserve(128);  // grown one by one, each entry a few hundred bytes
+  memo.slopes.reserve(256);  // about 100 in all
   memo.slopes_geometry.reserve(64);
-  memo.point_geometry.reserve(128);
+  memo.corner_keys.reserve(32);
+  leaves_.reserve(64);
   for (int b = 0; b < 6; ++b) {
+    first_leaf_[static_cast<std::size_t>(b)] = static_cast<std::uint32_t>(leaves_.size());
     Leaf whole;
     whole.speeds = speeds_;
     whole.angle_error = s.angle_error;
     whole.leg_length = s.leg_length;
     split(b, whole, depth, memo);
   }
+  // Kept as long as the enclosure: no spare capacity (a table of 10^5 nodes has as many).
+  first_leaf_[6] = static_cast<std::uint32_t>(leaves_.size());
+  leaves_.shrink_to_fit();
+  corners_.shrink_to_fit();
 }
 
 Control<Interval> SegmentEnclosure::command_at(const Interval& position) const {
   return {segment_.start.push_off + position * delta_push_, segment_.start.step_angle + position * delta_angle_};
 }
 
-void SegmentEnclosure::decide(int bound, Leaf& leaf, Memo& memo) const {
+void SegmentEnclosure::decide(int bound, Leaf& leaf, Memo& memo) {
   const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
   const Interval error = push_face(segment_.push_error, spec.push_error);
   const Control<Interval> along = command_at(Interval(0.0, 1.0));
@@ -220,16 +263,13 @@ void SegmentEnclosure::decide(int bound, Leaf& leaf, Memo& memo) const {
     const Interval angle = along.step_angle + (leaf.decided[0] ? at3(leaf.angle_error, 2 * leaf.end[0]) : leaf.angle_error);
     const Interval leg = leaf.decided[1] ? at3(leaf.leg_length, 2 * leaf.end[1]) : leaf.leg_length;
     const Memo::Key box = Memo::key(angle, leg), inputs = Memo::key(leaf.speeds, push);
-    const std::array<SlopeInterval, kQuantities>* q = nullptr;
-    for (const auto& [b, i, value] : memo.slopes)
-      if (b == box && i == inputs) q = &value;
-    if (!q) {
+    const std::array<double, 8> both = {box[0], box[1], box[2], box[3], inputs[0], inputs[1], inputs[2], inputs[3]};
+    const std::array<SlopeInterval, kQuantities>* q = &memo.slopes_of(both, [&] {
       const StepGeometry<SlopeInterval>& g = Memo::find(memo.slopes_geometry, box, [&] {
         return step_geometry(SlopeInterval(angle, 0), SlopeInterval(leg, 1), walker_);
       });
-      memo.slopes.emplace_back(box, inputs, quantities(SlopeInterval(leaf.speeds), SlopeInterval(push, 2), g));
-      q = &std::get<2>(memo.slopes.back());
-    }
+      return quantities(SlopeInterval(leaf.speeds), push, g);
+    });
     const SlopeInterval& j = (*q)[static_cast<std::size_t>(spec.quantity)];
     leaf.slope = {j.v[0], j.v[1]};
     bool progress = false;
@@ -247,8 +287,13 @@ void SegmentEnclosure::decide(int bound, Leaf& leaf, Memo& memo) const {
     const Control<Interval>& at = e ? segment_.end : segment_.start;
     const Interval angle = at.step_angle + at3(leaf.angle_error, 2 * leaf.end[0]);
     const Interval leg = at3(leaf.leg_length, 2 * leaf.end[1]);
-    leaf.geometry[static_cast<std::size_t>(e)] =
-        Memo::find(memo.point_geometry, Memo::key(angle, leg), [&] { return step_geometry(angle, leg, walker_); });
+    const Memo::Key key = Memo::key(angle, leg);
+    const auto known = std::find(memo.corner_keys.begin(), memo.corner_keys.end(), key);
+    leaf.corner[static_cast<std::size_t>(e)] = static_cast<std::uint32_t>(known - memo.corner_keys.begin());
+    if (known == memo.corner_keys.end()) {
+      memo.corner_keys.push_back(key);
+      corners_.push_back(step_geometry(angle, leg, walker_));
+    }
   }
 }
 
@@ -274,10 +319,11 @@ void SegmentEnclosure::split(int bound, Leaf leaf, int depth, Memo& memo) {
   bool tight = !(worst >= 0);
   if (!tight && spec.quantity == kSquaredNext) tight = total <= 5e-4;
   if (!tight && spec.quantity != kSquaredNext) {
-    tight = value(bound, spec.fast ? leaf.speeds.upper() : leaf.speeds.lower(), leaf, Interval(0.0, 1.0)).lower() > 0.0;
+    tight = value(bound, spec.fast ? leaf.speeds.upper() : leaf.speeds.lower(), leaf, Interval(0.0, 1.0), nullptr).lower() >
+            0.0;
   }
   if (tight) {
-    leaves_[static_cast<std::size_t>(bound)].push_back(leaf);
+    leaves_.push_back(leaf);
     return;
   }
   // The slopes move most with the true speed: halve its range first (to a
@@ -295,20 +341,44 @@ void SegmentEnclosure::split(int bound, Leaf leaf, int depth, Memo& memo) {
     else std::tie(a.leg_length, b.leg_length) = boost::numeric::bisect(leaf.leg_length);
     --depth;
   } else {
-    leaves_[static_cast<std::size_t>(bound)].push_back(leaf);
+    leaves_.push_back(leaf);
     return;
   }
   split(bound, a, depth, memo);
   split(bound, b, depth, memo);
 }
 
-Interval SegmentEnclosure::value_at(int bound, double speed, const Leaf& leaf, double s, bool whole) const {
+/// The corner geometries one enclose() needs at positions other than the
+/// segment's ends: the bounds' leaves share most corners, and each costs a
+/// cosine and a sine.
+struct SegmentEnclosure::CornerCache {
+  static constexpr int kSize = 32;
+  std::array<std::array<double, 4>, kSize> keys;
+  std::array<StepGeometry<Interval>, kSize> values;
+  int used = 0;
+
+  StepGeometry<Interval> get(const Interval& angle, const Interval& leg, const Walker& walker) {
+    const std::array<double, 4> key = {angle.lower(), angle.upper(), leg.lower(), leg.upper()};
+    for (int i = 0; i < used; ++i)
+      if (keys[static_cast<std::size_t>(i)] == key) return values[static_cast<std::size_t>(i)];
+    const StepGeometry<Interval> g = step_geometry(angle, leg, walker);
+    if (used < kSize) {
+      keys[static_cast<std::size_t>(used)] = key;
+      values[static_cast<std::size_t>(used++)] = g;
+    }
+    return g;
+  }
+};
+
+Interval SegmentEnclosure::value_at(int bound, double speed, const Leaf& leaf, double s, bool whole,
+                                    CornerCache* cache) const {
   const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
   const Control<Interval> at = s == 0.0 ? segment_.start : s == 1.0 ? segment_.end : command_at(point(s));
-  const StepGeometry<Interval> g =
-      whole ? leaf.geometry[s == 0.0 ? 0 : 1]
-            : step_geometry(at.step_angle + at3(leaf.angle_error, 2 * leaf.end[0]), at3(leaf.leg_length, 2 * leaf.end[1]),
-                            walker_);
+  const Interval angle = at.step_angle + at3(leaf.angle_error, 2 * leaf.end[0]);
+  const Interval leg = at3(leaf.leg_length, 2 * leaf.end[1]);
+  const StepGeometry<Interval> g = whole ? corners_[leaf.corner[s == 0.0 ? 0 : 1]]
+                                   : cache ? cache->get(angle, leg, walker_)
+                                           : step_geometry(angle, leg, walker_);
   Interval v = quantity(spec.quantity, point(speed), at.push_off + push_face(segment_.push_error, spec.push_error), g);
   // Mean-value remainder, from the corner, in the undecided coordinates.
   const std::array<Interval, 2> offset = {leaf.angle_error - at3(leaf.angle_error, 2 * leaf.end[0]),
@@ -319,14 +389,15 @@ Interval SegmentEnclosure::value_at(int bound, double speed, const Leaf& leaf, d
   return v;
 }
 
-Interval SegmentEnclosure::value(int bound, double speed, const Leaf& leaf, const Interval& position) const {
+Interval SegmentEnclosure::value(int bound, double speed, const Leaf& leaf, const Interval& position,
+                                 CornerCache* cache) const {
   const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
   const double s0 = position.lower(), s1 = position.upper();
   // A constant command is the start's at every position; else both ends,
   // with the geometry precomputed at the segment's own ends.
-  if (constant_) return value_at(bound, speed, leaf, 0.0, true);
-  const Interval first = value_at(bound, speed, leaf, s0, s0 == 0.0);
-  const Interval last = value_at(bound, speed, leaf, s1, s1 == 1.0);
+  if (constant_) return value_at(bound, speed, leaf, 0.0, true, cache);
+  const Interval first = value_at(bound, speed, leaf, s0, s0 == 0.0, cache);
+  const Interval last = value_at(bound, speed, leaf, s1, s1 == 1.0, cache);
   // Between the ends the quantity bends by at most bend (s1 - s0)^2 / 8.
   const Interval span = Interval(s1) - Interval(s0);
   const double sag = (Interval(bend_[static_cast<std::size_t>(spec.quantity)]) * span * span / Interval(8.0)).upper();
@@ -336,14 +407,17 @@ Interval SegmentEnclosure::value(int bound, double speed, const Leaf& leaf, cons
 }
 
 StepEnclosure SegmentEnclosure::enclose_monotone(const Interval& speed, const Interval& position) const {
+  CornerCache cache;
   const auto bounded = [&](int bound) {
     const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
     const double w = spec.fast ? speed.upper() : speed.lower();
     double lo = kInf, hi = -kInf;
     bool any = false;
-    for (const Leaf& leaf : leaves_[static_cast<std::size_t>(bound)]) {
+    const auto b = static_cast<std::size_t>(bound);
+    for (std::size_t i = first_leaf_[b]; i < first_leaf_[b + 1]; ++i) {
+      const Leaf& leaf = leaves_[i];
       if (w < leaf.speeds.lower() || w > leaf.speeds.upper()) continue;  // decided for other speeds
-      const Interval v = value(bound, w, leaf, position);
+      const Interval v = value(bound, w, leaf, position, &cache);
       lo = lower_of(lo, v.lower());
       hi = upper_of(hi, v.upper());
       any = true;

@@ -28,6 +28,7 @@ std::optional<DesignedController> certified_narrowest(const Config& config, doub
   quick.search = false;
   const double size = measure_of(*narrowest, target, measure);
   for (double excess : options.excesses) {
+    if (Clock::now() > verify.deadline) return std::nullopt;  // time limit: no upper bound
     // Widen where the goal has room: its top for the width, both ends for the radius.
     const double e = excess * size;
     const Range goal = measure == GoalMeasure::width
@@ -65,6 +66,8 @@ LimitsReport limits(const Config& config, const std::vector<double>& targets_in,
   VerifyOptions verify = options.verify;
   if (verify.cells <= 0) verify.cells = config.verify_cells;
   verify.threads = 1;
+  BoundOptions bound = options.bound;
+  bound.deadline = std::min(bound.deadline, verify.deadline);
   LimitsReport report;
   report.targets.resize(targets.size());
   // Four independent jobs per target, one thread each: the two proofs and the
@@ -76,8 +79,8 @@ LimitsReport limits(const Config& config, const std::vector<double>& targets_in,
     TargetLimits& t = report.targets[job / 4];
     const double target = targets[job / 4];
     switch (job % 4) {
-      case 0: t.width_bound = width_lower_bound(config, target, options.bound); break;
-      case 1: t.radius_bound = radius_lower_bound(config, target, options.bound); break;
+      case 0: t.width_bound = width_lower_bound(config, target, bound); break;
+      case 1: t.radius_bound = radius_lower_bound(config, target, bound); break;
       case 2: t.narrowest = certified_narrowest(config, target, GoalMeasure::width, options, verify); break;
       default: t.centred = certified_narrowest(config, target, GoalMeasure::radius, options, verify); break;
     }
@@ -91,6 +94,7 @@ LimitsReport limits(const Config& config, const std::vector<double>& targets_in,
     report.targets[k].seconds = std::chrono::duration<double>(total).count();
   }
   report.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  report.timed_out = Clock::now() > verify.deadline;
   return report;
 }
 
@@ -121,10 +125,13 @@ nlohmann::json to_json(const LimitsReport& report) {
                                                     : nlohmann::json()},
                        {"narrowest_controller", controller(t.narrowest)},
                        {"centred_controller", controller(t.centred)},
+                       {"bounds_timed_out", (t.width_bound && t.width_bound->timed_out) ||
+                                                (t.radius_bound && t.radius_bound->timed_out)},
                        {"seconds", t.seconds}});
   }
   return {{"targets", targets},
           {"seconds", report.seconds},
+          {"timed_out", report.timed_out},
           {"assumptions",
            "lower bounds: the step map and failure modes of docs/model.md; errors anywhere in the closed box D at every "
            "step (only its corners in dl and dphi and the ends of dp are used); commands in [0, push_off_max] x [0, "

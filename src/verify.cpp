@@ -199,7 +199,13 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   cells.bounds = CellGrid::uniform(0.0, config.limits.speed_max, options.cells).bounds();
   cells.enclosures.resize(static_cast<std::size_t>(options.cells));
   StageProgress enclosing(options.progress, "verify: enclosing cells", cells.enclosures.size());
-  detail::parallel_for(cells.enclosures.size(), options.threads, [&](std::size_t i) {
+  // Threads take cells far apart (one lane of the speed range each, in step),
+  // not neighbours that need the same table pieces prepared at once.
+  const std::size_t lanes = static_cast<std::size_t>(detail::resolve_threads(options.threads));
+  const std::size_t lane_cells = (cells.enclosures.size() + lanes - 1) / lanes;
+  detail::parallel_for(lanes * lane_cells, options.threads, [&](std::size_t item) {
+    const std::size_t i = (item % lanes) * lane_cells + item / lanes;
+    if (i >= cells.enclosures.size()) return;
     if (!late()) cells.enclosures[i] = closed_loop.enclose(cells.bounds[i], cells.bounds[i + 1]);  // else unknown
     enclosing.done();
   });

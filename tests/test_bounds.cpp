@@ -1,5 +1,6 @@
 #include "ipwalk/bounds.hpp"
 
+#include <chrono>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -103,6 +104,27 @@ TEST(Bounds, RadiusAndWidthBoundsAreConsistent) {
   Config calm = c;
   calm.disturbance.speed *= 0.5;
   EXPECT_LT(width_lower_bound(calm, target)->bound, w->bound);
+}
+
+// Issue 7, item 13: a search stopped by its deadline still proves what it
+// reports, a weaker bound than the finished search (best first: nothing
+// still open is narrower).
+TEST(Bounds, StoppedAtTheDeadlineTheBoundIsProvedButWeaker) {
+  const Config c = testing::paper_config();
+  const double target = c.targets[1];
+  const std::optional<GoalBound> full = width_lower_bound(c, target);
+  ASSERT_TRUE(full && !full->timed_out);
+  for (double seconds : {0.0, 0.02}) {
+    BoundOptions o;
+    o.deadline = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                         std::chrono::duration<double>(seconds));
+    const std::optional<GoalBound> early = width_lower_bound(c, target, o);
+    ASSERT_TRUE(early);
+    EXPECT_TRUE(early->timed_out);
+    EXPECT_GE(early->bound, 0.0);
+    EXPECT_LE(early->bound, full->bound);
+    EXPECT_LT(early->boxes, full->boxes);
+  }
 }
 
 TEST(Bounds, RejectsBadInput) {

@@ -157,6 +157,24 @@ TEST(Design, TooFewNodesIsSaidNotHidden) {
   EXPECT_FALSE(d.note.empty());
 }
 
+// Issue 7, item 13: the time limit stops the engine between its stages, not
+// only the verifier: the controller is then unknown (no table, said so).
+TEST(Design, TheTimeLimitStopsTheEngineWithUnknown) {
+  const Config c = code_config();
+  DesignOptions o;  // with the proved bound
+  o.time_limit = 1e-9;
+  const DesignReport r = design(c, {}, o);
+  ASSERT_EQ(r.controllers.size(), c.targets.size());
+  for (const DesignedController& d : r.controllers) {
+    EXPECT_TRUE(d.timed_out) << d.name;
+    EXPECT_FALSE(d.certified()) << d.name;
+    EXPECT_FALSE(d.table) << d.name;
+    EXPECT_NE(d.note.find("time limit"), std::string::npos) << d.note;
+    ASSERT_TRUE(d.width_bound);
+    EXPECT_TRUE(d.width_bound->timed_out);
+  }
+}
+
 TEST(Design, ExportedJsonCarriesTheCertificateAndTheFront) {
   const Config c = code_config();
   const DesignedController d = design(c, {c.targets[0]}, no_bound()).controllers[0];

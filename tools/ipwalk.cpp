@@ -134,7 +134,7 @@ void print_design(const DesignReport& report, std::ostream& out) {
         << (goal ? "[" + fixed((*r.goal_set)[0]) + ", " + fixed((*r.goal_set)[1]) + "]" : std::string("none")) << " | "
         << (goal ? fixed(width) : std::string("-")) << " | "
         << (c.table ? steps_text(r.max_steps_to_goal) : std::string("-")) << " | "
-        << (c.width_bound ? fixed(c.width_bound->bound) : std::string("-")) << " | "
+        << (c.width_bound ? fixed(c.width_bound->bound) + (c.width_bound->timed_out ? "*" : "") : std::string("-")) << " | "
         << (goal && c.width_bound && c.width_bound->bound > 0.0 ? fixed(width / c.width_bound->bound, 2) : std::string("-"))
         << " | " << (c.table ? std::to_string(c.table->size()) : std::string("-")) << " | " << fixed(c.seconds, 3)
         << " |\n";
@@ -155,6 +155,10 @@ void print_design(const DesignReport& report, std::ostream& out) {
   for (const DesignedController& c : report.controllers) {
     if (!c.note.empty()) out << "WARNING: " << c.name << ": " << c.note << "\n";
   }
+  if (std::any_of(report.controllers.begin(), report.controllers.end(),
+                  [](const DesignedController& c) { return c.width_bound && c.width_bound->timed_out; })) {
+    out << "* the time limit stopped this proof early: still a proved bound, but weaker\n";
+  }
 }
 
 void print_limits(const LimitsReport& report, std::ostream& out) {
@@ -168,8 +172,9 @@ void print_limits(const LimitsReport& report, std::ostream& out) {
     const double wl = t.width_bound ? t.width_bound->bound : -1.0, rl = t.radius_bound ? t.radius_bound->bound : -1.0;
     const double wu = t.width_upper().value_or(-1.0), ru = t.radius_upper().value_or(-1.0);
     const bool goal = t.narrowest && t.narrowest->certificate.goal_set;
-    out << "| " << fixed(t.target) << " | " << text(wl) << " | " << text(wu) << " | " << ratio(wl, wu) << " | "
-        << text(rl) << " | " << text(ru) << " | " << ratio(rl, ru) << " | "
+    const auto early = [](const std::optional<GoalBound>& b) { return b && b->timed_out ? "*" : ""; };
+    out << "| " << fixed(t.target) << " | " << text(wl) << early(t.width_bound) << " | " << text(wu) << " | "
+        << ratio(wl, wu) << " | " << text(rl) << early(t.radius_bound) << " | " << text(ru) << " | " << ratio(rl, ru) << " | "
         << (goal ? "[" + fixed((*t.narrowest->certificate.goal_set)[0]) + ", " +
                        fixed((*t.narrowest->certificate.goal_set)[1]) + "]"
                  : std::string("none"))
@@ -532,7 +537,7 @@ int run_design(const Config& config, Args a) {
              exported("ipwalk-design-report", config, a.config_path, design_settings(a), to_json(report, a.config_path)));
   print_design(report, std::cout);
   for (const DesignedController& c : report.controllers) {
-    if (c.certificate.timed_out) std::cout << "TIME LIMIT reached: " << c.name << " is not certified (unknown)\n";
+    if (c.timed_out && !c.certified()) std::cout << "TIME LIMIT reached: " << c.name << " is not certified (unknown)\n";
   }
   std::cout << "wrote " << written << " controllers (.csv, .json, .h) and report.json to " << a.out_dir << "\n";
   const bool all = std::all_of(report.controllers.begin(), report.controllers.end(),
@@ -639,6 +644,9 @@ int run_limits(const Config& config, const Args& a) {
   const LimitsReport report = limits(config, a.targets, o);
   progress_done(a);
   print_limits(report, std::cout);
+  if (report.timed_out) {
+    std::cout << "time limit reached: bounds marked * stopped early (still proved, but weaker); a '-' was not reached\n";
+  }
   if (!a.json_path.empty()) {
     write_json(a.json_path, exported("ipwalk-limits", config, a.config_path, {{"targets", a.targets}}, to_json(report)));
   }
@@ -646,7 +654,7 @@ int run_limits(const Config& config, const Args& a) {
   const bool all = std::all_of(report.targets.begin(), report.targets.end(), [](const TargetLimits& t) {
     return t.width_bound && t.radius_bound && t.width_upper() && t.radius_upper();
   });
-  return all ? 0 : 1;
+  return all && !report.timed_out ? 0 : 1;
 }
 
 int run_nlp(const Config& config, const Args& a) {

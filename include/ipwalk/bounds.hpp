@@ -21,6 +21,7 @@
 // bound is refuted.
 #pragma once
 
+#include <chrono>
 #include <cstddef>
 #include <optional>
 
@@ -34,6 +35,8 @@ struct BoundOptions {
   int angle_depth = 12;        ///< bisections of the commanded step angle per window (at most 30)
   int middle_windows = 3;      ///< windows tried between the lowest and the highest
   std::size_t max_boxes = 400000;  ///< give up (no bound) beyond this many (a, b) boxes
+  /// Past this, the search stops with the bound proved so far (timed_out).
+  std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
 };
 
 struct GoalBound {
@@ -41,6 +44,9 @@ struct GoalBound {
   Range witness{};             ///< the (a, b) box edge where the search stopped: intervals near it are not refuted
   std::size_t boxes = 0;       ///< (a, b) boxes examined
   double seconds = 0.0;
+  /// Stopped at the deadline: `bound` is still proved (every interval not yet
+  /// refuted is at least this wide) but weaker than the search would give.
+  bool timed_out = false;
 };
 
 /// The proved lower bounds on the width b - a and on the radius

@@ -64,6 +64,7 @@ struct DesignedController {
   std::optional<GoalBound> width_bound;  ///< proved: no goal set of any static feedback is narrower
   int attempts = 0;                      ///< tables built before this one was kept
   std::string note;                      ///< why it is not certified, or falls short of what was asked
+  bool timed_out = false;                ///< the time limit stopped the design or its certificate: unknown
   double seconds = 0.0;
 
   bool certified() const { return table && certificate.certified && certificate.max_steps_to_goal.has_value(); }

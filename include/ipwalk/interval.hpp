@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -100,9 +101,10 @@ struct NumTraits<ipwalk::Interval> : GenericNumTraits<double> {
 namespace ipwalk {
 
 /// An interval with enclosures of its derivatives with respect to the applied
-/// step angle, the true leg length and the applied push-off: the same
-/// templated step map, evaluated with it, bounds the slopes over a box.
-using SlopeInterval = ceres::Jet<Interval, 3>;
+/// step angle and the true leg length: the same templated step map,
+/// evaluated with it, bounds the slopes over a box. (The true speed and the
+/// push-off need none: every quantity is monotone in them, model.hpp.)
+using SlopeInterval = ceres::Jet<Interval, 2>;
 
 /// Midpoint, so that templates written on scalar_value (table lookup) accept
 /// intervals; callers pass degenerate intervals where the point matters.
@@ -202,15 +204,16 @@ class SegmentEnclosure {
     std::array<int, 2> end{};
     std::array<bool, 2> decided{};
     std::array<Interval, 2> slope;
-    std::array<StepGeometry<Interval>, 2> geometry;  ///< at s = 0 and s = 1
+    std::array<std::uint32_t, 2> corner{};  ///< the geometry at s = 0 and s = 1: indices into corners_
   };
 
  private:
   struct Memo;  ///< geometries and slopes shared by the bounds while preparing
-  void decide(int bound, Leaf& leaf, Memo& memo) const;
+  void decide(int bound, Leaf& leaf, Memo& memo);
   void split(int bound, Leaf leaf, int depth, Memo& memo);
-  Interval value(int bound, double speed, const Leaf& leaf, const Interval& position) const;
-  Interval value_at(int bound, double speed, const Leaf& leaf, double s, bool whole) const;
+  struct CornerCache;  ///< geometries at clipped positions, shared by the bounds of one enclose()
+  Interval value(int bound, double speed, const Leaf& leaf, const Interval& position, CornerCache* cache) const;
+  Interval value_at(int bound, double speed, const Leaf& leaf, double s, bool whole, CornerCache* cache) const;
   StepEnclosure enclose_monotone(const Interval& speed, const Interval& position) const;
   Control<Interval> command_at(const Interval& position) const;
 
@@ -223,7 +226,9 @@ class SegmentEnclosure {
   Interval delta_push_, delta_angle_;
   StepGeometry<Interval> natural_;  ///< over the whole box
   std::array<double, 5> bend_{};    ///< per quantity: the most |d^2/ds^2| over the box
-  std::array<std::vector<Leaf>, 6> leaves_;  ///< per bound
+  std::vector<Leaf> leaves_;                ///< bound b's are [first_leaf_[b], first_leaf_[b + 1])
+  std::array<std::uint32_t, 7> first_leaf_{};
+  std::vector<StepGeometry<Interval>> corners_;  ///< the leaves' corner geometries, each once
 };
 
 /// Certified enclosure of the step over `box` (a SegmentEnclosure of the box).

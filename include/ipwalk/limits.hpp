@@ -39,6 +39,9 @@ struct TargetLimits {
 struct LimitsReport {
   std::vector<TargetLimits> targets;
   double seconds = 0.0;
+  /// The deadline (options.verify.deadline) passed: bounds stopped early are
+  /// proved but weaker, controllers not certified in time are missing.
+  bool timed_out = false;
 };
 
 /// Per target (default: the config's).
