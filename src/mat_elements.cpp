@@ -214,7 +214,16 @@ void check_mat_elements(const std::string& path, const std::string& bytes) {
   }
   const Words word{bytes, swap};
   const std::uint32_t version = (word(124) >> (swap ? 16 : 0)) & 0xFFFF;
-  if (version == 0x0200) return;  // 7.3: an HDF5 file, read by matio through HDF5
+  if (version == 0x0200) {
+    // 7.3: an HDF5 file after the 512-byte MATLAB header, read by matio through
+    // HDF5. Its superblock signature must be where HDF5 looks (byte 512, 1024,
+    // 2048, ...), else HDF5 prints its error stack before matio gives up.
+    static const std::string kSignature("\x89HDF\r\n\x1a\n", 8);
+    for (std::size_t at = 512; at + kSignature.size() <= bytes.size(); at *= 2) {
+      if (bytes.compare(at, kSignature.size(), kSignature) == 0) return;
+    }
+    throw InputError(path + ": damaged MATLAB 7.3 file (no HDF5 superblock after its 512-byte header)");
+  }
   check_elements(path, 128, bytes.size(), false, 0, word);
 }
 

@@ -414,6 +414,41 @@ TEST_F(MatFiles, CompressedElementsAreCheckedInside) {
   }
 }
 
+// MATLAB's -v7.3 files are HDF5 after a 512-byte header: read through
+// matio; one whose HDF5 part is damaged is refused before HDF5 sees it.
+TEST_F(MatFiles, Version73FilesAreReadAndDamagedOnesRefused) {
+  const std::string v5 = path("v5.mat"), v73 = path("v73.mat");
+  write_mat(v5, ten_nodes(1.2786711852544423));
+  {
+    mat_t* in = Mat_Open(v5.c_str(), MAT_ACC_RDONLY);
+    ASSERT_NE(in, nullptr);
+    matvar_t* c = Mat_VarRead(in, "C");
+    ASSERT_NE(c, nullptr);
+    mat_t* out = Mat_CreateVer(v73.c_str(), nullptr, MAT_FT_MAT73);
+    ASSERT_NE(out, nullptr);
+    EXPECT_EQ(Mat_VarWrite(out, c, MAT_COMPRESSION_NONE), 0);
+    Mat_VarFree(c);
+    Mat_Close(out);
+    Mat_Close(in);
+  }
+  const ControllerTable a = read_table(v5), b = read_table(v73);
+  EXPECT_EQ(a.speeds(), b.speeds());
+  EXPECT_EQ(a.push_off(), b.push_off());
+  EXPECT_EQ(a.step_angle(), b.step_angle());
+  std::ifstream in(v73, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(bytes.size(), 520u);
+  bytes[513] = 'X';  // the superblock signature
+  const std::string damaged = path("v73-damaged.mat");
+  std::ofstream(damaged, std::ios::binary | std::ios::trunc) << bytes;
+  try {
+    read_table(damaged);
+    ADD_FAILURE() << "read a 7.3 file without its HDF5 signature";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("v73-damaged.mat: damaged MATLAB 7.3 file"), std::string::npos) << e.what();
+  }
+}
+
 TEST(CHeader, CompilesAndReproducesTheLibraryInterpolation) {
   const ControllerTable t({0.0, 0.4, 1.1, 2.5}, {12.0, 6.5, 0.25, 0.0}, {0.45, 0.2, 0.31, 0.4});
   const auto dir = std::filesystem::temp_directory_path() / ("ipwalk-header-" + std::to_string(::getpid()));
