@@ -3,6 +3,7 @@
 #include "ipwalk/detail/parallel.hpp"
 
 #include <algorithm>
+#include <optional>
 #include <bit>
 #include <tuple>
 
@@ -407,7 +408,9 @@ Interval SegmentEnclosure::value(int bound, double speed, const Leaf& leaf, cons
 }
 
 StepEnclosure SegmentEnclosure::enclose_monotone(const Interval& speed, const Interval& position) const {
-  CornerCache cache;
+  // Only clipped positions need geometries between the segment's ends.
+  std::optional<CornerCache> cache;
+  if (!constant_ && (position.lower() > 0.0 || position.upper() < 1.0)) cache.emplace();
   const auto bounded = [&](int bound) {
     const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
     const double w = spec.fast ? speed.upper() : speed.lower();
@@ -417,7 +420,7 @@ StepEnclosure SegmentEnclosure::enclose_monotone(const Interval& speed, const In
     for (std::size_t i = first_leaf_[b]; i < first_leaf_[b + 1]; ++i) {
       const Leaf& leaf = leaves_[i];
       if (w < leaf.speeds.lower() || w > leaf.speeds.upper()) continue;  // decided for other speeds
-      const Interval v = value(bound, w, leaf, position, &cache);
+      const Interval v = value(bound, w, leaf, position, cache ? &*cache : nullptr);
       lo = lower_of(lo, v.lower());
       hi = upper_of(hi, v.upper());
       any = true;
