@@ -48,7 +48,8 @@ struct LimitsReport {
 LimitsReport limits(const Config& config, const std::vector<double>& targets, const LimitsOptions& options = {});
 
 /// {"targets": [{"target", "width_lower_bound", "width_upper_bound", "radius_lower_bound",
-/// "radius_upper_bound", "goal_set_upper_bound", "seconds", ...}], "seconds", "assumptions"}
+/// "radius_upper_bound", "goal_set_upper_bound", "bounds_timed_out", "seconds", ...}], "seconds",
+/// "timed_out", "assumptions"}
 nlohmann::json to_json(const LimitsReport& report);
 
 }  // namespace ipwalk
