@@ -3,8 +3,9 @@
 #include "ipwalk/detail/parallel.hpp"
 
 #include <algorithm>
-#include <optional>
 #include <bit>
+#include <cstdint>
+#include <optional>
 #include <tuple>
 
 namespace ipwalk {

@@ -94,7 +94,13 @@ LimitsReport limits(const Config& config, const std::vector<double>& targets_in,
     report.targets[k].seconds = std::chrono::duration<double>(total).count();
   }
   report.seconds = std::chrono::duration<double>(Clock::now() - start).count();
-  report.timed_out = Clock::now() > verify.deadline;
+  // Unknown only where the deadline cut something short: a bound stopped
+  // early, or a controller missing past it.
+  const bool late = Clock::now() > verify.deadline;
+  for (const TargetLimits& t : report.targets) {
+    report.timed_out = report.timed_out || (t.width_bound && t.width_bound->timed_out) ||
+                       (t.radius_bound && t.radius_bound->timed_out) || (late && (!t.narrowest || !t.centred));
+  }
   return report;
 }
 
