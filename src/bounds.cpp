@@ -272,17 +272,12 @@ std::optional<GoalBound> bound(const Config& config, double target, const BoundO
     const Box b = open.top();
     open.pop();
     if (++out.boxes > options.max_boxes) return std::nullopt;
-    if (std::chrono::steady_clock::now() > options.deadline) {
-      // Best first: every box still open, and this one, has at least this least objective.
-      out.bound = std::max(0.0, b.key);
-      out.witness = {b.a0, b.b1};
-      out.timed_out = true;
-      out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      return out;
-    }
-    if (prover.box_refuted(b.a0, b.a1, b.b0, b.b1)) continue;
+    // Past the deadline, the search stops where it is: best first, every box
+    // still open, and this one, has at least this least objective.
+    out.timed_out = std::chrono::steady_clock::now() > options.deadline;
+    if (!out.timed_out && prover.box_refuted(b.a0, b.a1, b.b0, b.b1)) continue;
     const bool small = b.a1 - b.a0 <= options.tolerance && b.b1 - b.b0 <= options.tolerance;
-    if (small) {
+    if (small || out.timed_out) {
       out.bound = std::max(0.0, b.key);
       out.witness = {b.a0, b.b1};
       out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -78,8 +78,9 @@ DesignedController design_target(const Config& config, const WindowModel& model,
   const FrontOptions fo = design_front_options(config, design_resolution(config), verify_options);
   // The time limit is checked between the engine's stages: past it, what is
   // left undone is unknown (no table, or the best certified one so far).
+  const auto late = [&] { return Clock::now() > verify_options.deadline; };
   const auto timed_out = [&](DesignedController& c) {
-    if (Clock::now() <= verify_options.deadline) return false;
+    if (!late()) return false;
     c.note = "time limit reached during the design";
     c.timed_out = true;
     c.seconds = since(start);
@@ -141,7 +142,7 @@ DesignedController design_target(const Config& config, const WindowModel& model,
   // lies. The first ring then enters that, and the goal is re-chosen for it.
   FrontOptions entering = fo;
   for (int attempt = 0; attempt <= options.attempts && goal; ++attempt) {
-    if (attempt > 0 && Clock::now() > verify_options.deadline) break;  // keep the best so far
+    if (attempt > 0 && late()) break;  // keep the best so far
     DesignedController c = certify_goal(config, model, entering, target, goal->goal, true, max_nodes, quick);
     c.name = out.name;
     c.max_steps = out.max_steps;

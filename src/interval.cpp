@@ -354,22 +354,7 @@ void SegmentEnclosure::split(int bound, Leaf leaf, int depth, Memo& memo) {
 /// segment's ends: the bounds' leaves share most corners, and each costs a
 /// cosine and a sine.
 struct SegmentEnclosure::CornerCache {
-  static constexpr int kSize = 32;
-  std::array<std::array<double, 4>, kSize> keys;
-  std::array<StepGeometry<Interval>, kSize> values;
-  int used = 0;
-
-  StepGeometry<Interval> get(const Interval& angle, const Interval& leg, const Walker& walker) {
-    const std::array<double, 4> key = {angle.lower(), angle.upper(), leg.lower(), leg.upper()};
-    for (int i = 0; i < used; ++i)
-      if (keys[static_cast<std::size_t>(i)] == key) return values[static_cast<std::size_t>(i)];
-    const StepGeometry<Interval> g = step_geometry(angle, leg, walker);
-    if (used < kSize) {
-      keys[static_cast<std::size_t>(used)] = key;
-      values[static_cast<std::size_t>(used++)] = g;
-    }
-    return g;
-  }
+  std::vector<std::pair<Memo::Key, StepGeometry<Interval>>> geometries;
 };
 
 Interval SegmentEnclosure::value_at(int bound, double speed, const Leaf& leaf, double s, bool whole,
@@ -379,7 +364,8 @@ Interval SegmentEnclosure::value_at(int bound, double speed, const Leaf& leaf, d
   const Interval angle = at.step_angle + at3(leaf.angle_error, 2 * leaf.end[0]);
   const Interval leg = at3(leaf.leg_length, 2 * leaf.end[1]);
   const StepGeometry<Interval> g = whole ? corners_[leaf.corner[s == 0.0 ? 0 : 1]]
-                                   : cache ? cache->get(angle, leg, walker_)
+                                   : cache ? Memo::find(cache->geometries, Memo::key(angle, leg),
+                                                        [&] { return step_geometry(angle, leg, walker_); })
                                            : step_geometry(angle, leg, walker_);
   Interval v = quantity(spec.quantity, point(speed), at.push_off + push_face(segment_.push_error, spec.push_error), g);
   // Mean-value remainder, from the corner, in the undecided coordinates.

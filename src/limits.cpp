@@ -50,6 +50,10 @@ std::optional<double> TargetLimits::width_upper() const {
   return measure_of(*narrowest->certificate.goal_set, target, GoalMeasure::width);
 }
 
+bool TargetLimits::bounds_timed_out() const {
+  return (width_bound && width_bound->timed_out) || (radius_bound && radius_bound->timed_out);
+}
+
 std::optional<double> TargetLimits::radius_upper() const {
   std::optional<double> best;
   for (const auto* c : {&narrowest, &centred}) {
@@ -98,8 +102,7 @@ LimitsReport limits(const Config& config, const std::vector<double>& targets_in,
   // early, or a controller missing past it.
   const bool late = Clock::now() > verify.deadline;
   for (const TargetLimits& t : report.targets) {
-    report.timed_out = report.timed_out || (t.width_bound && t.width_bound->timed_out) ||
-                       (t.radius_bound && t.radius_bound->timed_out) || (late && (!t.narrowest || !t.centred));
+    report.timed_out = report.timed_out || t.bounds_timed_out() || (late && (!t.narrowest || !t.centred));
   }
   return report;
 }
@@ -131,8 +134,7 @@ nlohmann::json to_json(const LimitsReport& report) {
                                                     : nlohmann::json()},
                        {"narrowest_controller", controller(t.narrowest)},
                        {"centred_controller", controller(t.centred)},
-                       {"bounds_timed_out", (t.width_bound && t.width_bound->timed_out) ||
-                                                (t.radius_bound && t.radius_bound->timed_out)},
+                       {"bounds_timed_out", t.bounds_timed_out()},
                        {"seconds", t.seconds}});
   }
   return {{"targets", targets},

@@ -40,6 +40,24 @@ struct Words {
   }
 };
 
+/// The `index`-th subelement of the array at byte `at` ({type, bytes,
+/// offset of its data}), or type 0 if the array ends first.
+struct Subelement {
+  std::uint32_t type = 0;
+  std::size_t bytes = 0, data = 0;
+};
+Subelement subelement(std::size_t at, std::size_t size, int index, const Words& word) {
+  std::size_t sub = at + 8;
+  for (int i = 0; i < index && sub + 8 <= at + 8 + size; ++i) {
+    const std::uint32_t tag = word(sub);
+    sub += (tag >> 16) != 0 ? 8 : (8 + std::size_t{word(sub + 4)} + 7) / 8 * 8;
+  }
+  if (sub + 8 > at + 8 + size) return {};
+  const std::uint32_t tag = word(sub);
+  if ((tag >> 16) != 0) return {tag & 0xFFFF, tag >> 16, sub + 4};  // small element
+  return {tag, word(sub + 4), sub + 8};
+}
+
 /// An uncompressed array (element at byte `at`, `size` bytes): flags, then
 /// its dimensions. matio allocates (and for structs clears) one slot per
 /// element before reading any: every element takes at least a byte of the
@@ -48,19 +66,11 @@ struct Words {
 std::optional<std::size_t> check_array_dims(const std::string& path, std::size_t at, std::size_t size, const Words& word) {
   if (size < 24 || word(at + 8) != 6 || word(at + 12) != 8) return std::nullopt;  // no array flags: matio decides
   const std::uint32_t array_class = word(at + 16) & 0xFF;
-  std::uint32_t dims_tag = word(at + 24), dims_bytes = 0;
-  std::size_t first = at + 32;
-  if ((dims_tag >> 16) != 0) {  // small element: the dimensions inside the tag
-    dims_bytes = dims_tag >> 16;
-    dims_tag &= 0xFFFF;
-    first = at + 28;
-  } else {
-    dims_bytes = word(at + 28);
-  }
-  if (dims_tag != kMiInt32 || array_class == kSparseClass || dims_bytes > size) return std::nullopt;
+  const Subelement dims = subelement(at, size, 1, word);
+  if (dims.type != kMiInt32 || array_class == kSparseClass || dims.bytes > size) return std::nullopt;
   std::size_t count = 1;
-  for (std::size_t d = 0; d + 4 <= dims_bytes && first + d + 4 <= at + 8 + size; d += 4) {
-    const std::uint32_t n = word(first + d);
+  for (std::size_t d = 0; d + 4 <= dims.bytes && dims.data + d + 4 <= at + 8 + size; d += 4) {
+    const std::uint32_t n = word(dims.data + d);
     if (n != 0 && count > size / n) {
       throw InputError(path + ": damaged MATLAB file (the array at byte " + std::to_string(at) +
                        " claims more elements than its " + std::to_string(size) + " bytes can hold)");
@@ -79,24 +89,6 @@ std::size_t value_bytes(std::uint32_t type) {
     case 9: case 12: case 13: return 8;  // miDOUBLE, miINT64, miUINT64
     default: return 0;
   }
-}
-
-/// The `index`-th subelement of the array at byte `at` ({type, bytes,
-/// offset of its data}), or type 0 if the array ends first.
-struct Subelement {
-  std::uint32_t type = 0;
-  std::size_t bytes = 0, data = 0;
-};
-Subelement subelement(std::size_t at, std::size_t size, int index, const Words& word) {
-  std::size_t sub = at + 8;
-  for (int i = 0; i < index && sub + 8 <= at + 8 + size; ++i) {
-    const std::uint32_t tag = word(sub);
-    sub += (tag >> 16) != 0 ? 8 : (8 + std::size_t{word(sub + 4)} + 7) / 8 * 8;
-  }
-  if (sub + 8 > at + 8 + size) return {};
-  const std::uint32_t tag = word(sub);
-  if ((tag >> 16) != 0) return {tag & 0xFFFF, tag >> 16, sub + 4};  // small element
-  return {tag, word(sub + 4), sub + 8};
 }
 
 /// A numeric array's real part (its fourth subelement) holds at least as

@@ -122,6 +122,12 @@ void print_simulation(const std::string& label, const SimulationReport& s, std::
 
 std::string steps_text(std::optional<int> steps) { return steps ? std::to_string(*steps) : std::string("-"); }
 
+/// A proved lower bound, "-" if none, marked "*" where the time limit stopped
+/// its search early (still proved, but weaker).
+std::string bound_text(const std::optional<GoalBound>& b) {
+  return b ? fixed(b->bound) + (b->timed_out ? "*" : "") : std::string("-");
+}
+
 void print_design(const DesignReport& report, std::ostream& out) {
   out << "| controller | target (rad/s) | certified | goal set (rad/s) | width | worst-case steps | proved width >= | "
          "ratio | nodes | seconds |\n"
@@ -134,7 +140,7 @@ void print_design(const DesignReport& report, std::ostream& out) {
         << (goal ? "[" + fixed((*r.goal_set)[0]) + ", " + fixed((*r.goal_set)[1]) + "]" : std::string("none")) << " | "
         << (goal ? fixed(width) : std::string("-")) << " | "
         << (c.table ? steps_text(r.max_steps_to_goal) : std::string("-")) << " | "
-        << (c.width_bound ? fixed(c.width_bound->bound) + (c.width_bound->timed_out ? "*" : "") : std::string("-")) << " | "
+        << bound_text(c.width_bound) << " | "
         << (goal && c.width_bound && c.width_bound->bound > 0.0 ? fixed(width / c.width_bound->bound, 2) : std::string("-"))
         << " | " << (c.table ? std::to_string(c.table->size()) : std::string("-")) << " | " << fixed(c.seconds, 3)
         << " |\n";
@@ -172,9 +178,8 @@ void print_limits(const LimitsReport& report, std::ostream& out) {
     const double wl = t.width_bound ? t.width_bound->bound : -1.0, rl = t.radius_bound ? t.radius_bound->bound : -1.0;
     const double wu = t.width_upper().value_or(-1.0), ru = t.radius_upper().value_or(-1.0);
     const bool goal = t.narrowest && t.narrowest->certificate.goal_set;
-    const auto early = [](const std::optional<GoalBound>& b) { return b && b->timed_out ? "*" : ""; };
-    out << "| " << fixed(t.target) << " | " << text(wl) << early(t.width_bound) << " | " << text(wu) << " | "
-        << ratio(wl, wu) << " | " << text(rl) << early(t.radius_bound) << " | " << text(ru) << " | " << ratio(rl, ru) << " | "
+    out << "| " << fixed(t.target) << " | " << bound_text(t.width_bound) << " | " << text(wu) << " | "
+        << ratio(wl, wu) << " | " << bound_text(t.radius_bound) << " | " << text(ru) << " | " << ratio(rl, ru) << " | "
         << (goal ? "[" + fixed((*t.narrowest->certificate.goal_set)[0]) + ", " +
                        fixed((*t.narrowest->certificate.goal_set)[1]) + "]"
                  : std::string("none"))

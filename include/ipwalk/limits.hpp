@@ -34,6 +34,8 @@ struct TargetLimits {
 
   std::optional<double> width_upper() const;
   std::optional<double> radius_upper() const;
+  /// A proved lower bound was stopped early by the deadline (still proved, weaker).
+  bool bounds_timed_out() const;
 };
 
 struct LimitsReport {
