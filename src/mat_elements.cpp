@@ -64,10 +64,21 @@ Subelement subelement(std::size_t at, std::size_t size, int index, const Words& 
 /// file, so more elements than bytes is a damaged file, refused before
 /// matio spends minutes and gigabytes on it.
 std::optional<std::size_t> check_array_dims(const std::string& path, std::size_t at, std::size_t size, const Words& word) {
-  if (size < 24 || word(at + 8) != 6 || word(at + 12) != 8) return std::nullopt;  // no array flags: matio decides
+  if (size == 0) return std::nullopt;  // an empty array: nothing to allocate
+  // matio takes the flags and dimensions from where they belong, whatever
+  // their tags say: an array without its 8-byte miUINT32 flags is damaged.
+  if (size < 24 || word(at + 8) != 6 || word(at + 12) != 8) {
+    throw InputError(path + ": damaged MATLAB file (the array at byte " + std::to_string(at) +
+                     " does not start with its array flags)");
+  }
   const std::uint32_t array_class = word(at + 16) & 0xFF;
   const Subelement dims = subelement(at, size, 1, word);
-  if (dims.type != kMiInt32 || array_class == kSparseClass || dims.bytes > size) return std::nullopt;
+  // matio reads the dimensions as miINT32 whatever their tag says.
+  if (dims.type != kMiInt32) {
+    throw InputError(path + ": damaged MATLAB file (the array at byte " + std::to_string(at) +
+                     " has dimensions of data type " + std::to_string(dims.type) + ", not miINT32)");
+  }
+  if (array_class == kSparseClass || dims.bytes > size) return std::nullopt;
   std::size_t count = 1;
   for (std::size_t d = 0; d + 4 <= dims.bytes && dims.data + d + 4 <= at + 8 + size; d += 4) {
     const std::uint32_t n = word(dims.data + d);

@@ -357,10 +357,13 @@ TEST_F(MatFiles, DamagedCountsAreRefusedBeforeMatioReads) {
   }
   // The fuzzer's findings, as found (tests/fuzz/regressions/): a level-4
   // header claiming a 1.8 GB matrix (level 4 cannot hold the struct C), a
-  // 3 GB field-name table, a 3.7 million-element struct.
+  // 3 GB field-name table, a 3.7 million-element struct, dimensions tagged
+  // with another data type or array flags with another tag (matio reads
+  // both from where they belong anyway: 4 x 10^9 slots).
   for (const auto& [name, words] : std::vector<std::pair<std::string, std::string>>{
            {"mat-level4-oom.mat", "level 5"}, {"mat-fieldnames-timeout.mat", "needs"},
-           {"mat-struct-dims-oom.mat", "claims more elements"}}) {
+           {"mat-struct-dims-oom.mat", "claims more elements"}, {"mat-dims-type-oom.mat", "not miINT32"},
+           {"mat-flags-type-oom.mat", "does not start with its array flags"}}) {
     try {
       read_table(testing::source_path("tests/fuzz/regressions/" + name));
       ADD_FAILURE() << "read " << name;
