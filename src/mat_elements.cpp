@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <optional>
 #include <string>
@@ -23,7 +24,7 @@ namespace {
 /// trusts a byte count to allocate (MAT-File Format, "Data Element Format").
 /// A compressed element (miCOMPRESSED, top level only) is inflated and its
 /// content checked the same way.
-constexpr std::uint32_t kMiMatrix = 14, kMiCompressed = 15, kMiInt32 = 5, kSparseClass = 5;
+constexpr std::uint32_t kMiMatrix = 14, kMiCompressed = 15, kMiInt32 = 5, kObjectClass = 3, kSparseClass = 5;
 
 /// Inflated content beyond this is refused (a table of 10^6 rows and a
 /// few targets is under 100 MiB).
@@ -58,6 +59,24 @@ Subelement subelement(std::size_t at, std::size_t size, int index, const Words& 
   return {tag, word(sub + 4), sub + 8};
 }
 
+/// `v` as four hexadecimal digits.
+std::string hex4(std::uint32_t v) {
+  char text[16];
+  std::snprintf(text, sizeof text, "%04x", v & 0xFFFFu);
+  return text;
+}
+
+/// The name of an array class ipwalk does not read.
+const char* unread_class_name(std::uint32_t array_class) {
+  switch (array_class) {
+    case kObjectClass: return "object";
+    case kSparseClass: return "sparse";
+    case 16: return "function handle";
+    case 17: return "opaque";
+    default: return "no such class";
+  }
+}
+
 /// An uncompressed array (element at byte `at`, `size` bytes): flags, then
 /// its dimensions. matio allocates (and for structs clears) one slot per
 /// element before reading any: every element takes at least a byte of the
@@ -72,13 +91,21 @@ std::optional<std::size_t> check_array_dims(const std::string& path, std::size_t
                      " does not start with its array flags)");
   }
   const std::uint32_t array_class = word(at + 16) & 0xFF;
+  // A table and its metadata are numeric, char, cell and struct arrays.
+  // matio's readers of the other classes (sparse, object, function handle,
+  // opaque) trust counts this check does not know: refused, not left to it.
+  if (array_class == 0 || array_class == kObjectClass || array_class == kSparseClass || array_class > 15) {
+    throw InputError(path + ": the array at byte " + std::to_string(at) + " is of MATLAB class " +
+                     std::to_string(array_class) + " (" + unread_class_name(array_class) +
+                     "); ipwalk reads numeric, logical, char, cell and struct arrays only");
+  }
   const Subelement dims = subelement(at, size, 1, word);
   // matio reads the dimensions as miINT32 whatever their tag says.
   if (dims.type != kMiInt32) {
     throw InputError(path + ": damaged MATLAB file (the array at byte " + std::to_string(at) +
                      " has dimensions of data type " + std::to_string(dims.type) + ", not miINT32)");
   }
-  if (array_class == kSparseClass || dims.bytes > size) return std::nullopt;
+  if (dims.bytes > size) return std::nullopt;
   std::size_t count = 1;
   for (std::size_t d = 0; d + 4 <= dims.bytes && dims.data + d + 4 <= at + 8 + size; d += 4) {
     const std::uint32_t n = word(dims.data + d);
@@ -211,21 +238,21 @@ void check_mat_elements(const std::string& path, const std::string& bytes) {
   if (bytes.size() < 128) throw InputError(path + ": not a MATLAB file (" + std::to_string(bytes.size()) + " bytes)");
   const bool swap = bytes[126] == 'M' && bytes[127] == 'I';
   // Level 4 files cannot hold a struct (and matio allocates whatever their
-  // 20-byte header claims): only level 5 and 7.3 headers are read.
+  // 20-byte header claims): only level 5 headers are read.
   if (!swap && !(bytes[126] == 'I' && bytes[127] == 'M')) {
     throw InputError(path + ": not a MATLAB level 5 or 7.3 file (the struct C needs one)");
   }
   const Words word{bytes, swap};
   const std::uint32_t version = (word(124) >> (swap ? 16 : 0)) & 0xFFFF;
   if (version == 0x0200) {
-    // 7.3: an HDF5 file after the 512-byte MATLAB header, read by matio through
-    // HDF5. Its superblock signature must be where HDF5 looks (byte 512, 1024,
-    // 2048, ...), else HDF5 prints its error stack before matio gives up.
-    static const std::string kSignature("\x89HDF\r\n\x1a\n", 8);
-    for (std::size_t at = 512; at + kSignature.size() <= bytes.size(); at *= 2) {
-      if (bytes.compare(at, kSignature.size(), kSignature) == 0) return;
-    }
-    throw InputError(path + ": damaged MATLAB 7.3 file (no HDF5 superblock after its 512-byte header)");
+    // 7.3: an HDF5 file after the 512-byte header. HDF5's reader is not safe on
+    // damaged files (fuzzing found overlapping copies and overruns inside
+    // H5HG_read within minutes), and a table never needs 7.3's 2 GB variables.
+    throw InputError(path + ": a MATLAB 7.3 (HDF5) file, which ipwalk does not read (HDF5's reader is not safe on "
+                            "damaged files); save it as a level-5 file: save(file, 'C', '-v7')");
+  }
+  if (version != 0x0100) {
+    throw InputError(path + ": not a MATLAB level 5 file (header version 0x" + hex4(version) + ", not 0x0100)");
   }
   check_elements(path, 128, bytes.size(), false, 0, word);
 }

@@ -338,12 +338,17 @@ TEST_F(MatFiles, DamagedCountsAreRefusedBeforeMatioReads) {
     return v;
   };
   // The layout matio writes: struct C's dimensions, its field-name table, the first field's rows.
+  ASSERT_EQ(u32(0x7c), 0x4d490100u);  // version 0x0100, then "IM"
+  ASSERT_EQ(u32(0x90) & 0xFF, 2u);  // mxSTRUCT_CLASS
   ASSERT_EQ(u32(0xa0), 1u);
   ASSERT_EQ(u32(0xbc), 40u);
   ASSERT_EQ(u32(0x108), 10u);
   for (const auto& [at, value, words] : std::vector<std::tuple<std::size_t, std::uint32_t, std::string>>{
            {0xa0, 0x00380001u, "claims more elements"}, {0xa0, 100u, "claims 100 x 4 values"},
-           {0xbc, 0xbac30028u, "needs"}, {0x108, 11u, "data holds 10"}}) {
+           {0xbc, 0xbac30028u, "needs"}, {0x108, 11u, "data holds 10"},
+           // Classes whose readers in matio trust counts the check does not know.
+           {0x90, 5u, "class 5 (sparse)"}, {0x90, 3u, "(object)"}, {0x90, 17u, "(opaque)"}, {0x90, 0u, "no such class"},
+           {0x7c, 0x4d490300u, "header version 0x0300, not 0x0100"}}) {
     std::string damaged = bytes;
     std::memcpy(damaged.data() + at, &value, 4);
     const std::string file = path("damaged.mat");
@@ -417,9 +422,11 @@ TEST_F(MatFiles, CompressedElementsAreCheckedInside) {
   }
 }
 
-// MATLAB's -v7.3 files are HDF5 after a 512-byte header: read through
-// matio; one whose HDF5 part is damaged is refused before HDF5 sees it.
-TEST_F(MatFiles, Version73FilesAreReadAndDamagedOnesRefused) {
+// MATLAB's -v7.3 files are HDF5 after a 512-byte header. HDF5's reader
+// overran its buffers on a fuzzed one (tests/fuzz/regressions/
+// mat-hdf5-overlap.mat, found in minutes), so ipwalk refuses 7.3 files,
+// sound or damaged, before HDF5 sees them, and says how to resave them.
+TEST_F(MatFiles, Version73FilesAreRefusedBeforeHdf5ReadsThem) {
   const std::string v5 = path("v5.mat"), v73 = path("v73.mat");
   write_mat(v5, ten_nodes(1.2786711852544423));
   {
@@ -434,21 +441,15 @@ TEST_F(MatFiles, Version73FilesAreReadAndDamagedOnesRefused) {
     Mat_Close(out);
     Mat_Close(in);
   }
-  const ControllerTable a = read_table(v5), b = read_table(v73);
-  EXPECT_EQ(a.speeds(), b.speeds());
-  EXPECT_EQ(a.push_off(), b.push_off());
-  EXPECT_EQ(a.step_angle(), b.step_angle());
-  std::ifstream in(v73, std::ios::binary);
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  ASSERT_GT(bytes.size(), 520u);
-  bytes[513] = 'X';  // the superblock signature
-  const std::string damaged = path("v73-damaged.mat");
-  std::ofstream(damaged, std::ios::binary | std::ios::trunc) << bytes;
-  try {
-    read_table(damaged);
-    ADD_FAILURE() << "read a 7.3 file without its HDF5 signature";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("v73-damaged.mat: damaged MATLAB 7.3 file"), std::string::npos) << e.what();
+  EXPECT_EQ(read_table(v5).speeds().size(), 10u);
+  for (const std::string& file : {v73, testing::source_path("tests/fuzz/regressions/mat-hdf5-overlap.mat")}) {
+    try {
+      read_table(file);
+      ADD_FAILURE() << "read the 7.3 file " << file;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(file + ": a MATLAB 7.3 (HDF5) file"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("'-v7'"), std::string::npos) << e.what();
+    }
   }
 }
 

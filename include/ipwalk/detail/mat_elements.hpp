@@ -7,8 +7,9 @@ namespace ipwalk::detail {
 
 /// Throws InputError (naming `path`) unless every element of the level-5
 /// MAT file `bytes` lies inside the file and every array's dimensions and
-/// data agree with its size, inside compressed elements too. A level 7.3
-/// (HDF5) file passes unchecked; a level 4 file is refused.
+/// data agree with its size, inside compressed elements too, and every
+/// array is of a class ipwalk reads (numeric, logical, char, cell, struct).
+/// Level 4 and level 7.3 (HDF5) files are refused.
 void check_mat_elements(const std::string& path, const std::string& bytes);
 
 }  // namespace ipwalk::detail
