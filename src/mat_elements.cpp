@@ -26,6 +26,17 @@ namespace {
 /// content checked the same way.
 constexpr std::uint32_t kMiMatrix = 14, kMiCompressed = 15, kMiInt32 = 5, kObjectClass = 3, kSparseClass = 5;
 
+/// More arrays than this in one file (structs' fields and cells' contents
+/// included) are refused: matio allocates a variable of about 200 bytes for
+/// each, so a 23 kB compressed file of 2 x 10^6 empty fields took 8 s and
+/// 440 MB (over 2 GB under ASan). A table and its metadata are a few dozen.
+constexpr std::size_t kMaxArrays = 100000;
+
+/// More numeric or char values than this in one file are refused: matio
+/// converts each to its class's type (an int8-stored double takes 8 bytes
+/// for 1), twice for a complex array. A table of 10^6 rows holds 3 x 10^6.
+constexpr std::size_t kMaxValues = std::size_t{1} << 25;
+
 /// Inflated content beyond this is refused (a table of 10^6 rows and a
 /// few targets is under 100 MiB).
 constexpr std::size_t kMaxInflatedBytes = std::size_t{256} << 20;
@@ -147,9 +158,11 @@ void check_numeric_data(const std::string& path, std::size_t at, std::size_t siz
 /// A cell array or struct: matio allocates and clears one pointer per
 /// element and field before reading any, and each takes an element of at
 /// least an 8-byte tag in the file, so more slots than size / 8 is a damaged
-/// file (a 40 kB struct of 30,000 x 30,000 would claim 7 GB).
+/// file (a 40 kB struct of 30,000 x 30,000 would claim 7 GB). matio also
+/// allocates a variable per slot: `slots` counts them over the file, up to
+/// kMaxArrays.
 void check_container_slots(const std::string& path, std::size_t at, std::size_t size, std::size_t count,
-                           const Words& word) {
+                           const Words& word, std::size_t& slots) {
   const std::uint32_t array_class = word(at + 16) & 0xFF;
   if ((array_class != 1 && array_class != 2) || count == 0) return;  // mxCELL_CLASS, mxSTRUCT_CLASS
   std::size_t fields = 1;
@@ -163,6 +176,11 @@ void check_container_slots(const std::string& path, std::size_t at, std::size_t 
     throw InputError(path + ": damaged MATLAB file (the " + (array_class == 2 ? "struct" : "cell array") +
                      " at byte " + std::to_string(at) + " claims " + std::to_string(count) + " x " +
                      std::to_string(fields) + " values, more than its " + std::to_string(size) + " bytes can hold)");
+  }
+  slots += count * fields;  // count * fields <= size / 8: no overflow
+  if (slots > kMaxArrays) {
+    throw InputError(path + ": the file's structs and cell arrays hold more than " + std::to_string(kMaxArrays) +
+                     " values in all; a controller table needs a few dozen");
   }
 }
 
@@ -198,7 +216,25 @@ std::string inflate_element(const std::string& where, const std::string& bytes, 
 
 /// Every element in [at, end) lies inside it, and so, recursively, does every
 /// subelement of an array (8-byte aligned; a small element is one 8-byte tag).
-void check_elements(const std::string& path, std::size_t at, std::size_t end, bool nested, int depth, const Words& word) {
+struct Budget {
+  std::size_t arrays = 0, slots = 0;  ///< counted so far, each up to kMaxArrays
+  std::size_t values = 0;             ///< numeric and char values so far, up to kMaxValues
+};
+
+/// Adds an array's values to the budget (numeric and char arrays; a complex
+/// one counts twice).
+void count_values(const std::string& path, std::size_t at, std::size_t count, const Words& word, Budget& budget) {
+  const std::uint32_t flags = word(at + 16), array_class = flags & 0xFF;
+  if (array_class != 4 && (array_class < 6 || array_class > 15)) return;  // mxCHAR_CLASS, numeric
+  budget.values += (flags & 0x800u) != 0 ? 2 * count : count;             // count <= size: no overflow
+  if (budget.values > kMaxValues) {
+    throw InputError(path + ": the file's arrays hold more than " + std::to_string(kMaxValues) +
+                     " numbers and characters in all; a table of 10^6 rows holds 3 x 10^6");
+  }
+}
+
+void check_elements(const std::string& path, std::size_t at, std::size_t end, bool nested, int depth, const Words& word,
+                    Budget& budget) {
   if (depth > 32) throw InputError(path + ": damaged MATLAB file (arrays nested more than 32 deep)");
   while (at < end) {
     if (end - at < 8) throw InputError(path + ": truncated MATLAB file (a partial element tag at byte " + std::to_string(at) + ")");
@@ -215,16 +251,21 @@ void check_elements(const std::string& path, std::size_t at, std::size_t end, bo
     if (type == kMiCompressed && depth == 0) {  // a top-level element of the file
       const std::string content = inflate_element(path, word.bytes, at + 8, size);
       check_elements(path + " (inflated element at byte " + std::to_string(at) + ")", 0, content.size(), false, depth + 1,
-                     Words{content, word.swap});
+                     Words{content, word.swap}, budget);
     } else if (type == kMiCompressed) {
       throw InputError(path + ": damaged MATLAB file (a compressed element inside another at byte " + std::to_string(at) + ")");
     }
     if (type == kMiMatrix) {
+      if (++budget.arrays > kMaxArrays) {
+        throw InputError(path + ": the file holds more than " + std::to_string(kMaxArrays) +
+                         " arrays (struct fields and cell contents included); a controller table needs a few dozen");
+      }
       const std::optional<std::size_t> count = check_array_dims(path, at, size, word);
-      check_elements(path, at + 8, at + 8 + size, true, depth + 1, word);
+      check_elements(path, at + 8, at + 8 + size, true, depth + 1, word, budget);
       if (count) {
         check_numeric_data(path, at, size, *count, word);
-        check_container_slots(path, at, size, *count, word);
+        check_container_slots(path, at, size, *count, word, budget.slots);
+        count_values(path, at, *count, word, budget);
       }
     }
     at += nested ? (8 + size + 7) / 8 * 8 : 8 + size;
@@ -254,7 +295,8 @@ void check_mat_elements(const std::string& path, const std::string& bytes) {
   if (version != 0x0100) {
     throw InputError(path + ": not a MATLAB level 5 file (header version 0x" + hex4(version) + ", not 0x0100)");
   }
-  check_elements(path, 128, bytes.size(), false, 0, word);
+  Budget budget;
+  check_elements(path, 128, bytes.size(), false, 0, word, budget);
 }
 
 }  // namespace ipwalk::detail

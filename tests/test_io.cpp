@@ -422,6 +422,71 @@ TEST_F(MatFiles, CompressedElementsAreCheckedInside) {
   }
 }
 
+std::string words32(std::initializer_list<std::uint32_t> words) {
+  std::string out;
+  for (std::uint32_t w : words) out.append(reinterpret_cast<const char*>(&w), 4);
+  return out;
+}
+
+// A level-5 file of one miCOMPRESSED element holding `element`.
+std::string compressed_element_file(const std::string& file, const std::string& element) {
+  uLongf size = compressBound(static_cast<uLong>(element.size()));
+  std::string z(size, '\0');
+  EXPECT_EQ(compress(reinterpret_cast<Bytef*>(z.data()), &size, reinterpret_cast<const Bytef*>(element.data()),
+                     static_cast<uLong>(element.size())), Z_OK);
+  z.resize(size);
+  std::string header(116, ' ');
+  header.replace(0, 10, "MATLAB 5.0");
+  header += std::string(8, '\0') + words32({0x4d490100u});
+  std::ofstream(file, std::ios::binary | std::ios::trunc) << header + words32({15, static_cast<std::uint32_t>(z.size())}) + z;
+  return file;
+}
+
+// Struct C of 1 x n slots, each `slot` (8 bytes): 200,000 empty fields
+// inflate from 23 kB to 1.6 MB.
+std::string struct_element(std::uint32_t n, const std::string& slot) {
+  std::string body = words32({6, 8, 2, 0}) + words32({5, 8, 1, n}) + words32({0x00010001u}) + std::string("C\0\0\0", 4) +
+                     words32({0x00040005u, 8}) + words32({1, 8}) + std::string("a\0\0\0\0\0\0\0", 8);
+  for (std::uint32_t i = 0; i < n; ++i) body += slot;
+  return words32({14, static_cast<std::uint32_t>(body.size())}) + body;
+}
+
+// A 1 x n double array x stored as n int8 zeros (matio converts them to 8 n bytes).
+std::string int8_double_element(std::uint32_t n) {
+  std::string body = words32({6, 8, 6, 0}) + words32({5, 8, 1, n}) + words32({0x00010001u}) + std::string("x\0\0\0", 4) +
+                     words32({1, n}) + std::string((n + 7) / 8 * 8, '\0');
+  return words32({14, static_cast<std::uint32_t>(body.size())}) + body;
+}
+
+// matio allocates a variable of about 200 bytes for every array and struct
+// slot: a 23 kB compressed file of 2 x 10^6 empty fields took 8 s and 440 MB
+// (over 2 GB under ASan, the CI fuzz's out-of-memory finding). Arrays and
+// slots are counted over the file, 10^5 of each at most, and so are numbers
+// (2^25: matio converts each to its class's type); a few hundred read.
+TEST_F(MatFiles, ArraysAndSlotsAreCountedInsideCompressedElements) {
+  const std::string empty = words32({14, 0}), filler = words32({0x00010001u, 0});
+  for (const auto& [element, words] : std::vector<std::pair<std::string, std::string>>{
+           {struct_element(200000, empty), "more than 100000 arrays"},
+           {struct_element(200000, filler), "hold more than 100000 values in all"},
+           {int8_double_element((1u << 25) + 1), "more than 33554432 numbers and characters in all"}}) {
+    const std::string file = compressed_element_file(path("slots.mat"), element);
+    try {
+      read_table(file);
+      ADD_FAILURE() << "read " << file << " (" << words << ")";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(file + " (inflated element at byte 128): the file"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+  }
+  // Under the counts, the same file reaches matio, which finds no table in it.
+  try {
+    read_table(compressed_element_file(path("few.mat"), struct_element(300, empty)));
+    ADD_FAILURE() << "read a struct of 300 empty fields as a table";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()).find("more than 100000"), std::string::npos) << e.what();
+  }
+}
+
 // MATLAB's -v7.3 files are HDF5 after a 512-byte header. HDF5's reader
 // overran its buffers on a fuzzed one (tests/fuzz/regressions/
 // mat-hdf5-overlap.mat, found in minutes), so ipwalk refuses 7.3 files,
