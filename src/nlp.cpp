@@ -15,11 +15,30 @@
 #include <coin/IpIpoptApplication.hpp>
 #include <coin/IpSolveStatistics.hpp>
 #include <coin/IpTNLP.hpp>
+#include <coin/IpUtils.hpp>
+#include <coin/IpoptConfig.h>
 
 #include "ipwalk/detail/parallel.hpp"
 #include "ipwalk/detail/search.hpp"
 #include "ipwalk/io.hpp"
 #include "ipwalk/simulate.hpp"
+
+#if IPOPT_VERSION_MAJOR == 3 && IPOPT_VERSION_MINOR < 14
+// Ipopt before 3.14 times every task of every iteration with getrusage
+// (CpuTime and SysTime, IpUtils.hpp; about 5,000 calls a solve, half of a
+// solve's time on a virtual machine, and no option turns them off; 3.14's
+// `timing_statistics` does). These definitions replace Ipopt's for the whole
+// program (libipopt calls them through its PLT): the CPU clock reads the
+// monotonic clock instead (no system call), so Ipopt's timing statistics
+// report wall time and its max_cpu_time, which ipwalk never sets, would
+// count wall time. The solver's iterates do not depend on them.
+namespace Ipopt {
+Number CpuTime() {
+  return std::chrono::duration<Number>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+Number SysTime() { return 0.0; }
+}  // namespace Ipopt
+#endif
 
 namespace ipwalk {
 

@@ -1,6 +1,12 @@
 #include "ipwalk/nlp.hpp"
 
+#include <dlfcn.h>
+
+#include <string>
+
 #include <gtest/gtest.h>
+#include <coin/IpUtils.hpp>
+#include <coin/IpoptConfig.h>
 
 #include "fixtures.hpp"
 
@@ -115,6 +121,28 @@ TEST(Nlp, SolvedPointIsFeasibleAtEveryCornerAndMinimisesEq16) {
   EXPECT_NEAR(pt.objective, corner_objective(c, speed, target, pt.control), 1e-5);
   // And it is a local minimum: nearby feasible-looking controls do no better by much.
   EXPECT_LT(pt.objective, corner_objective(c, speed, target, {pt.control.push_off * 0.7, pt.control.step_angle}) + 1e-9);
+}
+
+// Ipopt 3.11 reads getrusage about 5,000 times a solve, half of a solve's
+// time here; nlp.cpp's cheaper CpuTime/SysTime must be the ones libipopt
+// binds to (the program's own definitions, exported from the executable),
+// and the CPU clock must still advance.
+TEST(Nlp, IpoptTimesItselfWithIpwalksClock) {
+#if IPOPT_VERSION_MAJOR == 3 && IPOPT_VERSION_MINOR < 14
+  for (const char* symbol : {"_ZN5Ipopt7CpuTimeEv", "_ZN5Ipopt7SysTimeEv"}) {
+    void* bound = dlsym(RTLD_DEFAULT, symbol);  // what libipopt's calls resolve to
+    ASSERT_NE(bound, nullptr) << symbol;
+    Dl_info where{};
+    ASSERT_NE(dladdr(bound, &where), 0) << symbol;
+    EXPECT_EQ(std::string(where.dli_fname).find("libipopt"), std::string::npos) << symbol << " is " << where.dli_fname << "'s";
+  }
+  const double start = Ipopt::CpuTime();
+  while (Ipopt::CpuTime() == start) {
+  }
+  EXPECT_GT(Ipopt::CpuTime(), start);
+#else
+  GTEST_SKIP() << "Ipopt " << IPOPT_VERSION << " has the timing_statistics option";
+#endif
 }
 
 TEST(Nlp, TablesDoNotDependOnTheProcessCount) {
