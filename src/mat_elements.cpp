@@ -26,20 +26,18 @@ namespace {
 /// content checked the same way.
 constexpr std::uint32_t kMiMatrix = 14, kMiCompressed = 15, kMiInt32 = 5, kObjectClass = 3, kSparseClass = 5;
 
-/// More arrays than this in one file (structs' fields and cells' contents
-/// included) are refused: matio allocates a variable of about 200 bytes for
-/// each, so a 23 kB compressed file of 2 x 10^6 empty fields took 8 s and
-/// 440 MB (over 2 GB under ASan). A table and its metadata are a few dozen.
-constexpr std::size_t kMaxArrays = 100000;
-
-/// More numeric or char values than this in one file are refused: matio
-/// converts each to its class's type (an int8-stored double takes 8 bytes
-/// for 1), twice for a complex array. A table of 10^6 rows holds 3 x 10^6.
-constexpr std::size_t kMaxValues = std::size_t{1} << 25;
-
-/// Inflated content beyond this is refused (a table of 10^6 rows and a
-/// few targets is under 100 MiB).
-constexpr std::size_t kMaxInflatedBytes = std::size_t{256} << 20;
+/// Per-file budgets. matio allocates a variable of about 200 bytes for every
+/// array and struct or cell slot, copies every field name once per struct
+/// element, converts every value to its class's type (an int8-stored double
+/// takes 8 bytes for 1; a complex array twice) and reads every variable
+/// before C: a few kB of compressed file could otherwise take gigabytes and
+/// tens of seconds (fuzzing and an adversarial review found each). A table
+/// and its metadata are a few dozen arrays; 10^6 rows are 3 x 10^6 values.
+constexpr std::size_t kMaxArrays = 10000;             ///< arrays, and struct or cell slots
+constexpr std::size_t kMaxValues = std::size_t{1} << 23;     ///< numbers and characters
+constexpr std::size_t kMaxNameBytes = std::size_t{1} << 24;  ///< field-name bytes as matio copies them
+constexpr std::size_t kMaxFieldName = 4096;                  ///< bytes per field name (MATLAB's are 64)
+constexpr std::size_t kMaxInflatedBytes = std::size_t{64} << 20;  ///< inflated content, all elements
 
 /// The 32-bit words of a file's bytes, in the file's byte order.
 struct Words {
@@ -57,6 +55,7 @@ struct Words {
 struct Subelement {
   std::uint32_t type = 0;
   std::size_t bytes = 0, data = 0;
+  bool small = false;  ///< data inside the tag (at most 4 bytes)
 };
 Subelement subelement(std::size_t at, std::size_t size, int index, const Words& word) {
   std::size_t sub = at + 8;
@@ -66,7 +65,7 @@ Subelement subelement(std::size_t at, std::size_t size, int index, const Words& 
   }
   if (sub + 8 > at + 8 + size) return {};
   const std::uint32_t tag = word(sub);
-  if ((tag >> 16) != 0) return {tag & 0xFFFF, tag >> 16, sub + 4};  // small element
+  if ((tag >> 16) != 0) return {tag & 0xFFFF, tag >> 16, sub + 4, true};  // small element
   return {tag, word(sub + 4), sub + 8};
 }
 
@@ -129,6 +128,21 @@ std::optional<std::size_t> check_array_dims(const std::string& path, std::size_t
   return count;
 }
 
+/// What the file has used of the per-file budgets so far.
+struct Budget {
+  std::size_t arrays = 0, slots = 0;  ///< up to kMaxArrays each
+  std::size_t values = 0;             ///< numbers and characters, up to kMaxValues
+  std::size_t name_bytes = 0;         ///< field names times struct elements, up to kMaxNameBytes
+  std::size_t inflated = 0;           ///< bytes inflated, up to kMaxInflatedBytes
+};
+
+/// Throws unless `used` is within `limit` (`what` and `hint` say of what).
+void within(const std::string& path, std::size_t used, std::size_t limit, const std::string& what, const char* hint) {
+  if (used > limit) {
+    throw InputError(path + ": the file holds more than " + std::to_string(limit) + " " + what + "; " + hint);
+  }
+}
+
 /// Bytes per value of a numeric data type (0: not numeric).
 std::size_t value_bytes(std::uint32_t type) {
   switch (type) {
@@ -140,53 +154,82 @@ std::size_t value_bytes(std::uint32_t type) {
   }
 }
 
-/// A numeric array's real part (its fourth subelement) holds at least as
-/// many values as its dimensions say: matio reads by the dimensions, on
-/// into whatever follows (the next field, or past the end of the file).
-void check_numeric_data(const std::string& path, std::size_t at, std::size_t size, std::size_t count, const Words& word) {
-  const std::uint32_t array_class = word(at + 16) & 0xFF;
-  if (array_class < 6 || array_class > 15 || count == 0) return;  // mxDOUBLE_CLASS .. mxUINT64_CLASS
-  const Subelement real = subelement(at, size, 3, word);
-  const std::size_t each = value_bytes(real.type);
-  if (each == 0 || real.bytes / each < count) {
-    throw InputError(path + ": damaged MATLAB file (the array at byte " + std::to_string(at) + " has " +
-                     std::to_string(count) + " elements but its data holds " +
-                     std::to_string(each ? real.bytes / each : 0) + ")");
+/// A numeric array's real part (its fourth subelement), and a complex one's
+/// imaginary part (the fifth), hold at least as many values as its
+/// dimensions say: matio reads by the dimensions, on into whatever follows
+/// (the next field, or past the end of the file). Numeric and char values
+/// count against the file's budget, a complex one twice.
+void check_values(const std::string& path, std::size_t at, std::size_t size, std::size_t count, const Words& word,
+                  Budget& budget) {
+  const std::uint32_t flags = word(at + 16), array_class = flags & 0xFF;
+  const bool numeric = array_class >= 6 && array_class <= 15, complex = (flags & 0x800u) != 0;  // mxDOUBLE .. mxUINT64
+  if (array_class != 4 && !numeric) return;  // mxCHAR_CLASS
+  budget.values += complex ? 2 * count : count;  // count <= size: no overflow
+  within(path, budget.values, kMaxValues, "numbers and characters in all", "a table of 10^6 rows holds 3 x 10^6");
+  if (!numeric || count == 0) return;
+  for (int part = 3; part <= (complex ? 4 : 3); ++part) {
+    const Subelement data = subelement(at, size, part, word);
+    const std::size_t each = value_bytes(data.type);
+    if (each == 0 || data.bytes / each < count) {
+      throw InputError(path + ": damaged MATLAB file (the array at byte " + std::to_string(at) + " has " +
+                       std::to_string(count) + " elements but its " + (part == 3 ? "" : "imaginary ") + "data holds " +
+                       std::to_string(each ? data.bytes / each : 0) + ")");
+    }
   }
+}
+
+/// A struct's field-name length (its fourth subelement) must be the compact
+/// 4-byte element matio assumes (it takes the second word of the tag as the
+/// length, whatever the tag says), within 1..kMaxFieldName, and the names
+/// (the fifth) must follow inside the array (matio would take the next
+/// element of the file for them). Returns {name length, fields}.
+std::array<std::size_t, 2> struct_fields(const std::string& path, std::size_t at, std::size_t size, const Words& word) {
+  const std::string where = "the struct at byte " + std::to_string(at);
+  const Subelement length = subelement(at, size, 3, word), names = subelement(at, size, 4, word);
+  if (!length.small || length.type != kMiInt32 || length.bytes != 4) {
+    throw InputError(path + ": damaged MATLAB file (" + where + " has no compact miINT32 field-name length)");
+  }
+  const std::size_t name_bytes = word(length.data);
+  if (name_bytes == 0 || name_bytes > kMaxFieldName) {
+    throw InputError(path + ": damaged MATLAB file (" + where + " has field names of " + std::to_string(name_bytes) +
+                     " bytes; 1 to " + std::to_string(kMaxFieldName) + " are read)");
+  }
+  if (names.type == 0) throw InputError(path + ": damaged MATLAB file (" + where + " ends before its field names)");
+  return {name_bytes, names.bytes / name_bytes};
 }
 
 /// A cell array or struct: matio allocates and clears one pointer per
 /// element and field before reading any, and each takes an element of at
 /// least an 8-byte tag in the file, so more slots than size / 8 is a damaged
-/// file (a 40 kB struct of 30,000 x 30,000 would claim 7 GB). matio also
-/// allocates a variable per slot: `slots` counts them over the file, up to
-/// kMaxArrays.
-void check_container_slots(const std::string& path, std::size_t at, std::size_t size, std::size_t count,
-                           const Words& word, std::size_t& slots) {
+/// file (a 40 kB struct of 30,000 x 30,000 would claim 7 GB). Slots, and
+/// the field names matio copies once per element, count against the file's
+/// budget.
+void check_container(const std::string& path, std::size_t at, std::size_t size, std::size_t count, const Words& word,
+                     Budget& budget) {
   const std::uint32_t array_class = word(at + 16) & 0xFF;
-  if ((array_class != 1 && array_class != 2) || count == 0) return;  // mxCELL_CLASS, mxSTRUCT_CLASS
-  std::size_t fields = 1;
-  if (array_class == 2) {  // after the name: the field-name length, then the names
-    const Subelement length = subelement(at, size, 3, word), names = subelement(at, size, 4, word);
-    const std::uint32_t name_bytes = length.type == kMiInt32 && length.bytes == 4 ? word(length.data) : 0;
-    if (name_bytes == 0 || names.type == 0) return;  // matio decides
-    fields = names.bytes / name_bytes;
+  if (array_class != 1 && array_class != 2) return;  // mxCELL_CLASS, mxSTRUCT_CLASS
+  std::size_t fields = 1, name_bytes = 0;
+  if (array_class == 2) {
+    const std::array<std::size_t, 2> names = struct_fields(path, at, size, word);
+    name_bytes = names[0];
+    fields = names[1];
   }
   if (fields != 0 && count > size / 8 / fields) {
     throw InputError(path + ": damaged MATLAB file (the " + (array_class == 2 ? "struct" : "cell array") +
                      " at byte " + std::to_string(at) + " claims " + std::to_string(count) + " x " +
                      std::to_string(fields) + " values, more than its " + std::to_string(size) + " bytes can hold)");
   }
-  slots += count * fields;  // count * fields <= size / 8: no overflow
-  if (slots > kMaxArrays) {
-    throw InputError(path + ": the file's structs and cell arrays hold more than " + std::to_string(kMaxArrays) +
-                     " values in all; a controller table needs a few dozen");
-  }
+  budget.slots += count * fields;  // count * fields <= size / 8: no overflow
+  within(path, budget.slots, kMaxArrays, "struct and cell values in all", "a controller table needs a few dozen");
+  budget.name_bytes += std::max<std::size_t>(count, 1) * fields * name_bytes;  // <= size * kMaxFieldName
+  within(path, budget.name_bytes, kMaxNameBytes, "bytes of field names in all (per struct element)",
+         "MATLAB's names are at most 64 bytes");
 }
 
 /// The zlib stream in bytes [at, at + size) of `bytes`, inflated; refused if
-/// it is damaged, cut short or inflates beyond kMaxInflatedBytes.
-std::string inflate_element(const std::string& where, const std::string& bytes, std::size_t at, std::size_t size) {
+/// it is damaged, cut short or inflates beyond `allowed` bytes.
+std::string inflate_element(const std::string& where, const std::string& bytes, std::size_t at, std::size_t size,
+                            std::size_t allowed) {
   z_stream zs{};
   if (inflateInit(&zs) != Z_OK) throw InputError(where + ": cannot start zlib");
   std::string out;
@@ -199,13 +242,14 @@ std::string inflate_element(const std::string& where, const std::string& bytes, 
     zs.avail_out = static_cast<uInt>(chunk.size());
     status = inflate(&zs, Z_NO_FLUSH);
     out.append(chunk.data(), chunk.size() - zs.avail_out);
-    if (out.size() > kMaxInflatedBytes) status = Z_MEM_ERROR;
+    if (out.size() > allowed) status = Z_MEM_ERROR;
     if (status == Z_BUF_ERROR && zs.avail_in == 0) break;  // the stream stops before its end
   }
   inflateEnd(&zs);
   const std::string element = "the compressed element at byte " + std::to_string(at - 8);
-  if (out.size() > kMaxInflatedBytes) {
-    throw InputError(where + ": " + element + " inflates to more than " + std::to_string(kMaxInflatedBytes >> 20) + " MiB");
+  if (out.size() > allowed) {
+    throw InputError(where + ": the compressed elements inflate to more than " + std::to_string(kMaxInflatedBytes >> 20) +
+                     " MiB in all (" + element + " and those before it)");
   }
   if (status != Z_STREAM_END) {
     throw InputError(where + ": damaged MATLAB file (" + element + " is " +
@@ -214,64 +258,68 @@ std::string inflate_element(const std::string& where, const std::string& bytes, 
   return out;
 }
 
+void check_array(const std::string& path, std::size_t at, std::size_t size, bool nested, int depth, const Words& word,
+                 Budget& budget);
+
 /// Every element in [at, end) lies inside it, and so, recursively, does every
-/// subelement of an array (8-byte aligned; a small element is one 8-byte tag).
-struct Budget {
-  std::size_t arrays = 0, slots = 0;  ///< counted so far, each up to kMaxArrays
-  std::size_t values = 0;             ///< numeric and char values so far, up to kMaxValues
-};
-
-/// Adds an array's values to the budget (numeric and char arrays; a complex
-/// one counts twice).
-void count_values(const std::string& path, std::size_t at, std::size_t count, const Words& word, Budget& budget) {
-  const std::uint32_t flags = word(at + 16), array_class = flags & 0xFF;
-  if (array_class != 4 && (array_class < 6 || array_class > 15)) return;  // mxCHAR_CLASS, numeric
-  budget.values += (flags & 0x800u) != 0 ? 2 * count : count;             // count <= size: no overflow
-  if (budget.values > kMaxValues) {
-    throw InputError(path + ": the file's arrays hold more than " + std::to_string(kMaxValues) +
-                     " numbers and characters in all; a table of 10^6 rows holds 3 x 10^6");
-  }
-}
-
+/// subelement of an array (8-byte aligned; a small element is one 8-byte tag
+/// holding at most 4 bytes). At the top level (`nested` false) only arrays
+/// and, in the file itself, compressed elements: matio stops at anything
+/// else, so a variable after it would be checked here but never read.
 void check_elements(const std::string& path, std::size_t at, std::size_t end, bool nested, int depth, const Words& word,
                     Budget& budget) {
   if (depth > 32) throw InputError(path + ": damaged MATLAB file (arrays nested more than 32 deep)");
   while (at < end) {
     if (end - at < 8) throw InputError(path + ": truncated MATLAB file (a partial element tag at byte " + std::to_string(at) + ")");
     const std::uint32_t type = word(at);
+    const std::string element = "the element at byte " + std::to_string(at);
+    if ((type >> 16) > 4) {
+      throw InputError(path + ": damaged MATLAB file (" + element + " is a small data element of " +
+                       std::to_string(type >> 16) + " bytes; at most 4 fit in its tag)");
+    }
+    if (!nested && (type != kMiMatrix && (type != kMiCompressed || depth != 0))) {
+      throw InputError(path + ": damaged MATLAB file (" + element + ", a variable, is of data type " +
+                       std::to_string(type & 0xFFFF) + ", not miMATRIX" + (depth == 0 ? " or miCOMPRESSED)" : ")"));
+    }
     if ((type >> 16) != 0) {  // small element: its data inside the tag
       at += 8;
       continue;
     }
     const std::size_t size = word(at + 4);
     if (size > end - at - 8) {
-      throw InputError(path + ": truncated MATLAB file (the element at byte " + std::to_string(at) + " needs " +
-                       std::to_string(size + 8) + " bytes, " + std::to_string(end - at) + " are left)");
+      throw InputError(path + ": truncated MATLAB file (" + element + " needs " + std::to_string(size + 8) + " bytes, " +
+                       std::to_string(end - at) + " are left)");
     }
-    if (type == kMiCompressed && depth == 0) {  // a top-level element of the file
-      const std::string content = inflate_element(path, word.bytes, at + 8, size);
+    if (type == kMiCompressed && depth == 0) {
+      const std::string content = inflate_element(path, word.bytes, at + 8, size, kMaxInflatedBytes - budget.inflated);
+      budget.inflated += content.size();
       check_elements(path + " (inflated element at byte " + std::to_string(at) + ")", 0, content.size(), false, depth + 1,
                      Words{content, word.swap}, budget);
     } else if (type == kMiCompressed) {
       throw InputError(path + ": damaged MATLAB file (a compressed element inside another at byte " + std::to_string(at) + ")");
     }
-    if (type == kMiMatrix) {
-      if (++budget.arrays > kMaxArrays) {
-        throw InputError(path + ": the file holds more than " + std::to_string(kMaxArrays) +
-                         " arrays (struct fields and cell contents included); a controller table needs a few dozen");
-      }
-      const std::optional<std::size_t> count = check_array_dims(path, at, size, word);
-      check_elements(path, at + 8, at + 8 + size, true, depth + 1, word, budget);
-      if (count) {
-        check_numeric_data(path, at, size, *count, word);
-        check_container_slots(path, at, size, *count, word, budget.slots);
-        count_values(path, at, *count, word, budget);
-      }
-    }
+    if (type == kMiMatrix) check_array(path, at, size, nested, depth, word, budget);
     at += nested ? (8 + size + 7) / 8 * 8 : 8 + size;
   }
 }
 
+/// The array at byte `at` (`size` bytes): its flags, class and dimensions,
+/// its subelements, its data and slots, against the file's budgets.
+void check_array(const std::string& path, std::size_t at, std::size_t size, bool nested, int depth, const Words& word,
+                 Budget& budget) {
+  if (!nested && size % 8 != 0) {
+    throw InputError(path + ": damaged MATLAB file (the variable at byte " + std::to_string(at) + " has " +
+                     std::to_string(size) + " bytes, not a multiple of 8)");
+  }
+  within(path, ++budget.arrays, kMaxArrays, "arrays (struct fields and cell contents included)",
+         "a controller table needs a few dozen");
+  const std::optional<std::size_t> count = check_array_dims(path, at, size, word);
+  check_elements(path, at + 8, at + 8 + size, true, depth + 1, word, budget);
+  if (count) {
+    check_values(path, at, size, *count, word, budget);
+    check_container(path, at, size, *count, word, budget);
+  }
+}
 
 }  // namespace
 
@@ -281,7 +329,7 @@ void check_mat_elements(const std::string& path, const std::string& bytes) {
   // Level 4 files cannot hold a struct (and matio allocates whatever their
   // 20-byte header claims): only level 5 headers are read.
   if (!swap && !(bytes[126] == 'I' && bytes[127] == 'M')) {
-    throw InputError(path + ": not a MATLAB level 5 or 7.3 file (the struct C needs one)");
+    throw InputError(path + ": not a MATLAB level 5 file (the struct C needs one)");
   }
   const Words word{bytes, swap};
   const std::uint32_t version = (word(124) >> (swap ? 16 : 0)) & 0xFFFF;
