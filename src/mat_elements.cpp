@@ -9,6 +9,7 @@
 #include <cstring>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <zlib.h>
 
@@ -303,13 +304,78 @@ void check_elements(const std::string& path, std::size_t at, std::size_t end, bo
   }
 }
 
+/// The subelements of the array at byte `at` (`size` bytes), in order.
+std::vector<Subelement> subelements(std::size_t at, std::size_t size, const Words& word) {
+  std::vector<Subelement> out;
+  for (std::size_t sub = at + 8; sub + 8 <= at + 8 + size;) {
+    const std::uint32_t tag = word(sub);
+    if ((tag >> 16) != 0) {
+      out.push_back({tag & 0xFFFF, tag >> 16, sub + 4, true});
+      sub += 8;
+    } else {
+      out.push_back({tag, word(sub + 4), sub + 8});
+      sub += (8 + std::size_t{word(sub + 4)} + 7) / 8 * 8;
+    }
+  }
+  return out;
+}
+
+/// The array at byte `at` is laid out as MATLAB writes it and as matio
+/// reads it, so that the two walk it alike: its size a multiple of 8 (matio
+/// steps over a struct's fields and a cell's contents without padding), its
+/// dimensions a whole number of miINT32 in a full tag (matio pads only after
+/// an odd rank), a field's or cell's name empty (matio reads only its tag
+/// there), a struct's names exactly fields x name length, and exactly the
+/// subelements its class has (flags, dimensions, name, then the real and
+/// imaginary data, the char data, the cell's arrays or the struct's name
+/// length, names and fields): nothing that matio could take for something
+/// this check did not see.
+void check_layout(const std::string& path, std::size_t at, std::size_t size, std::size_t count, bool nested,
+                  const Words& word) {
+  const std::string where = path + ": damaged MATLAB file (the array at byte " + std::to_string(at);
+  if (size % 8 != 0) throw InputError(where + " has " + std::to_string(size) + " bytes, not a multiple of 8)");
+  const std::vector<Subelement> sub = subelements(at, size, word);
+  const std::uint32_t flags = word(at + 16), array_class = flags & 0xFF;
+  if (sub.size() < 3 || sub[1].small || sub[1].bytes % 4 != 0 || sub[1].bytes < 8) {
+    throw InputError(where + " has no full miINT32 dimensions of rank 2 or more)");
+  }
+  if (sub[2].type != 1 || (nested && (sub[2].small || sub[2].bytes != 0))) {
+    throw InputError(where + (nested ? ", a struct field or cell content, has not the empty miINT8 name matio expects)"
+                                     : " has no miINT8 name)"));
+  }
+  std::size_t expected = 4, first_array = sub.size();  // numeric and char: flags, dims, name, data
+  if (array_class >= 6 && (flags & 0x800u) != 0) expected = 5;  // and the imaginary part
+  if (array_class == 1) {  // mxCELL_CLASS
+    expected = 3 + count;
+    first_array = 3;
+  } else if (array_class == 2) {  // mxSTRUCT_CLASS
+    const std::array<std::size_t, 2> names = struct_fields(path, at, size, word);
+    if (sub[4].small || sub[4].type != 1 || sub[4].bytes != names[0] * names[1]) {
+      throw InputError(where + ", a struct, has " + std::to_string(sub[4].bytes) + " bytes of names, not a multiple of " +
+                       std::to_string(names[0]) + " in a full miINT8 element)");
+    }
+    expected = 5 + count * names[1];
+    first_array = 5;
+  }
+  if (sub.size() != expected) {
+    throw InputError(where + " has " + std::to_string(sub.size()) + " parts where its class and size need " +
+                     std::to_string(expected) + ")");
+  }
+  for (std::size_t i = first_array; i < sub.size(); ++i) {
+    if (sub[i].small || sub[i].type != kMiMatrix) {
+      throw InputError(where + ": its value " + std::to_string(i - first_array + 1) + " is not an array)");
+    }
+  }
+}
+
 /// The array at byte `at` (`size` bytes): its flags, class and dimensions,
-/// its subelements, its data and slots, against the file's budgets.
+/// its layout and subelements, its data and slots, against the file's
+/// budgets.
 void check_array(const std::string& path, std::size_t at, std::size_t size, bool nested, int depth, const Words& word,
                  Budget& budget) {
-  if (!nested && size % 8 != 0) {
-    throw InputError(path + ": damaged MATLAB file (the variable at byte " + std::to_string(at) + " has " +
-                     std::to_string(size) + " bytes, not a multiple of 8)");
+  if (size % 8 != 0) {
+    throw InputError(path + ": damaged MATLAB file (the " + (nested ? "array" : "variable") + " at byte " +
+                     std::to_string(at) + " has " + std::to_string(size) + " bytes, not a multiple of 8)");
   }
   within(path, ++budget.arrays, kMaxArrays, "arrays (struct fields and cell contents included)",
          "a controller table needs a few dozen");
@@ -318,6 +384,7 @@ void check_array(const std::string& path, std::size_t at, std::size_t size, bool
   if (count) {
     check_values(path, at, size, *count, word, budget);
     check_container(path, at, size, *count, word, budget);
+    check_layout(path, at, size, *count, nested, word);
   }
 }
 

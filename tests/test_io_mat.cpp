@@ -383,6 +383,14 @@ TEST_F(MatFiles, ArraysAndSlotsAreCountedInsideCompressedElements) {
 //   copies for each of 2,000 elements (2 GB, 19 s; byte-swapped too);
 // - 2^25 int8 values stored as doubles (268 MB, 3.4 s; see
 //   ArraysAndSlotsAreCountedInsideCompressedElements);
+// - a second round, where the check and matio walked an array apart: dims
+//   of 9-11 bytes (matio pads only after an odd rank), a field or cell of
+//   8k + 4 bytes (matio steps over it unpadded, into bytes the check took
+//   for padding), a field's name element (matio reads only its tag: the
+//   field's data came from inside the name), a struct with fewer fields than
+//   names (matio took the next variable), names not a multiple of their
+//   length; each hid a table other than the one checked, or a 1 MiB field
+//   name again (2 GB, 12-17 s from 1.4 kB);
 // - variables matio stops at (a top-level small element, a variable whose
 //   size is not a multiple of 8), a complex array without its imaginary
 //   part, and compressed elements inflating to more than 64 MiB in all.
@@ -394,7 +402,15 @@ TEST_F(MatFiles, AnAdversarialReviewsFindingsAreRefused) {
            {"mat-fieldname-length-full-tag.mat", "has no compact miINT32 field-name length"},
            {"mat-struct-without-names.mat", "ends before its field names"},
            {"mat-long-fieldname-oom.mat", "has field names of 1048576 bytes; 1 to 4096 are read"},
-           {"mat-long-fieldname-swapped-oom.mat", "has field names of 1048576 bytes"}}) {
+           {"mat-long-fieldname-swapped-oom.mat", "has field names of 1048576 bytes"},
+           // The second round: where the check and matio walked an array apart.
+           {"mat-dims-9-bytes.mat", "has no full miINT32 dimensions of rank 2 or more"},
+           {"mat-cell-unpadded-oom.mat", "has 60 bytes, not a multiple of 8"},
+           {"mat-field-unpadded-swapped-oom.mat", "has 60 bytes, not a multiple of 8"},
+           {"mat-field-name-hides-data.mat", "has not the empty miINT8 name matio expects"},
+           {"mat-field-name-hides-struct-oom.mat", "has not the empty miINT8 name matio expects"},
+           {"mat-struct-fewer-fields.mat", "has 8 parts where its class and size need 9"},
+           {"mat-names-not-multiple.mat", "has 43 bytes of names, not a multiple of 10"}}) {
     const std::string file = testing::source_path("tests/fuzz/regressions/" + name);
     const std::string error = testing::input_error_of([&] { read_table(file); });
     EXPECT_NE(error.find(file), std::string::npos) << name << ": " << error;
