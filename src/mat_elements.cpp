@@ -155,10 +155,21 @@ std::size_t value_bytes(std::uint32_t type) {
   }
 }
 
+/// The fewest bytes per character of a char array's data type (0: none).
+std::size_t char_bytes(std::uint32_t type) {
+  switch (type) {
+    case 16: return 1;  // miUTF8
+    case 17: return 2;  // miUTF16
+    case 18: return 4;  // miUTF32
+    default: return value_bytes(type);
+  }
+}
+
 /// A numeric array's real part (its fourth subelement), and a complex one's
 /// imaginary part (the fifth), hold at least as many values as its
 /// dimensions say: matio reads by the dimensions, on into whatever follows
-/// (the next field, or past the end of the file). Numeric and char values
+/// (the next field, or past the end of the file); so does a char array's
+/// data, at its type's fewest bytes a character. Numeric and char values
 /// count against the file's budget, a complex one twice.
 void check_values(const std::string& path, std::size_t at, std::size_t size, std::size_t count, const Words& word,
                   Budget& budget) {
@@ -167,10 +178,10 @@ void check_values(const std::string& path, std::size_t at, std::size_t size, std
   if (array_class != 4 && !numeric) return;  // mxCHAR_CLASS
   budget.values += complex ? 2 * count : count;  // count <= size: no overflow
   within(path, budget.values, kMaxValues, "numbers and characters in all", "a table of 10^6 rows holds 3 x 10^6");
-  if (!numeric || count == 0) return;
-  for (int part = 3; part <= (complex ? 4 : 3); ++part) {
+  if (count == 0) return;
+  for (int part = 3; part <= (numeric && complex ? 4 : 3); ++part) {
     const Subelement data = subelement(at, size, part, word);
-    const std::size_t each = value_bytes(data.type);
+    const std::size_t each = numeric ? value_bytes(data.type) : char_bytes(data.type);
     if (each == 0 || data.bytes / each < count) {
       throw InputError(path + ": damaged MATLAB file (the array at byte " + std::to_string(at) + " has " +
                        std::to_string(count) + " elements but its " + (part == 3 ? "" : "imaginary ") + "data holds " +

@@ -393,7 +393,8 @@ TEST_F(MatFiles, ArraysAndSlotsAreCountedInsideCompressedElements) {
 //   name again (2 GB, 12-17 s from 1.4 kB);
 // - variables matio stops at (a top-level small element, a variable whose
 //   size is not a multiple of 8), a complex array without its imaginary
-//   part, and compressed elements inflating to more than 64 MiB in all.
+//   part, a char array with fewer bytes than characters (a third round),
+//   and compressed elements inflating to more than 64 MiB in all.
 TEST_F(MatFiles, AnAdversarialReviewsFindingsAreRefused) {
   for (const auto& [name, words] : std::vector<std::pair<std::string, std::string>>{
            {"mat-small-element-160-bytes.mat", "small data element of 160 bytes; at most 4 fit in its tag"},
@@ -435,6 +436,12 @@ TEST_F(MatFiles, AnAdversarialReviewsFindingsAreRefused) {
     if (imaginary) body += words32({9, 8}) + std::string(reinterpret_cast<const char*>(&zero), 8);
     return words32({14, static_cast<std::uint32_t>(body.size())}) + body;
   };
+  // A 1 x 3 char array of miUTF16 data holding `data_bytes` bytes.
+  const auto utf16_text = [](std::uint32_t data_bytes) {
+    std::string body = words32({6, 8, 4, 0}) + words32({5, 8, 1, 3}) + words32({0x00010001u, 't'}) +
+                       words32({17, data_bytes}) + std::string((data_bytes + 7) / 8 * 8, 'a');
+    return words32({14, static_cast<std::uint32_t>(body.size())}) + body;
+  };
   const auto file_of = [&](const std::string& content) {
     const std::string file = path("hostile.mat");
     std::ofstream(file, std::ios::binary | std::ios::trunc) << content;
@@ -453,6 +460,7 @@ TEST_F(MatFiles, AnAdversarialReviewsFindingsAreRefused) {
            {header + words32({0x00040005u, 7}) + c, "the element at byte 128, a variable, is of data type 5, not miMATRIX"},
            {header + empty_double(1, 4, 0) + c, "has 60 bytes, not a multiple of 8"},
            {header + complex_one(false) + c, "has 1 elements but its imaginary data holds 0"},
+           {header + utf16_text(3) + c, "has 3 elements but its data holds 1"},
            {header + big + big + c, "inflate to more than 64 MiB in all"}}) {
     const std::string file = file_of(content);
     const std::string error = testing::input_error_of([&] { read_table(file); });
@@ -462,7 +470,7 @@ TEST_F(MatFiles, AnAdversarialReviewsFindingsAreRefused) {
   // The same pieces within bounds read: C after an aligned empty array, a
   // sound complex array and a compressed element.
   const ControllerTable expected = read_table(sound);
-  for (const std::string& content : {header + empty_double(1, 0, 0) + c, header + complex_one(true) + c,
+  for (const std::string& content : {header + empty_double(1, 0, 0) + c, header + complex_one(true) + c, header + utf16_text(6) + c,
                                      header + compressed(empty_double(1u << 20, 0, 0)) + c}) {
     const ControllerTable t = read_table(file_of(content));
     EXPECT_EQ(t.speeds(), expected.speeds());
