@@ -51,23 +51,38 @@ struct Words {
   }
 };
 
-/// The `index`-th subelement of the array at byte `at` ({type, bytes,
-/// offset of its data}), or type 0 if the array ends first.
+/// A subelement: {type, bytes, offset of its data, small, offset of the
+/// next one}; a small element is one 8-byte tag holding its data, a full
+/// one is padded to 8 bytes.
 struct Subelement {
   std::uint32_t type = 0;
   std::size_t bytes = 0, data = 0;
   bool small = false;  ///< data inside the tag (at most 4 bytes)
+  std::size_t next = 0;
 };
+
+/// The subelement whose tag is at byte `sub`.
+Subelement read_subelement(std::size_t sub, const Words& word) {
+  const std::uint32_t tag = word(sub);
+  if ((tag >> 16) != 0) return {tag & 0xFFFF, tag >> 16, sub + 4, true, sub + 8};
+  const std::size_t bytes = word(sub + 4);
+  return {tag, bytes, sub + 8, false, sub + (8 + bytes + 7) / 8 * 8};
+}
+
+/// The `index`-th subelement of the array at byte `at`, or type 0 if the
+/// array ends first.
 Subelement subelement(std::size_t at, std::size_t size, int index, const Words& word) {
   std::size_t sub = at + 8;
-  for (int i = 0; i < index && sub + 8 <= at + 8 + size; ++i) {
-    const std::uint32_t tag = word(sub);
-    sub += (tag >> 16) != 0 ? 8 : (8 + std::size_t{word(sub + 4)} + 7) / 8 * 8;
-  }
+  for (int i = 0; i < index && sub + 8 <= at + 8 + size; ++i) sub = read_subelement(sub, word).next;
   if (sub + 8 > at + 8 + size) return {};
-  const std::uint32_t tag = word(sub);
-  if ((tag >> 16) != 0) return {tag & 0xFFFF, tag >> 16, sub + 4, true};  // small element
-  return {tag, word(sub + 4), sub + 8};
+  return read_subelement(sub, word);
+}
+
+/// Every subelement of the array at byte `at` (`size` bytes), in order.
+std::vector<Subelement> subelements(std::size_t at, std::size_t size, const Words& word) {
+  std::vector<Subelement> out;
+  for (std::size_t sub = at + 8; sub + 8 <= at + 8 + size; sub = out.back().next) out.push_back(read_subelement(sub, word));
+  return out;
 }
 
 /// `v` as four hexadecimal digits.
@@ -215,17 +230,12 @@ std::array<std::size_t, 2> struct_fields(const std::string& path, std::size_t at
 /// least an 8-byte tag in the file, so more slots than size / 8 is a damaged
 /// file (a 40 kB struct of 30,000 x 30,000 would claim 7 GB). Slots, and
 /// the field names matio copies once per element, count against the file's
-/// budget.
-void check_container(const std::string& path, std::size_t at, std::size_t size, std::size_t count, const Words& word,
-                     Budget& budget) {
+/// budget. `names`: the struct's {name length, fields}; {0, 1} for a cell.
+void check_container(const std::string& path, std::size_t at, std::size_t size, std::size_t count,
+                     const std::array<std::size_t, 2>& names, const Words& word, Budget& budget) {
   const std::uint32_t array_class = word(at + 16) & 0xFF;
   if (array_class != 1 && array_class != 2) return;  // mxCELL_CLASS, mxSTRUCT_CLASS
-  std::size_t fields = 1, name_bytes = 0;
-  if (array_class == 2) {
-    const std::array<std::size_t, 2> names = struct_fields(path, at, size, word);
-    name_bytes = names[0];
-    fields = names[1];
-  }
+  const std::size_t name_bytes = names[0], fields = names[1];
   if (fields != 0 && count > size / 8 / fields) {
     throw InputError(path + ": damaged MATLAB file (the " + (array_class == 2 ? "struct" : "cell array") +
                      " at byte " + std::to_string(at) + " claims " + std::to_string(count) + " x " +
@@ -315,36 +325,19 @@ void check_elements(const std::string& path, std::size_t at, std::size_t end, bo
   }
 }
 
-/// The subelements of the array at byte `at` (`size` bytes), in order.
-std::vector<Subelement> subelements(std::size_t at, std::size_t size, const Words& word) {
-  std::vector<Subelement> out;
-  for (std::size_t sub = at + 8; sub + 8 <= at + 8 + size;) {
-    const std::uint32_t tag = word(sub);
-    if ((tag >> 16) != 0) {
-      out.push_back({tag & 0xFFFF, tag >> 16, sub + 4, true});
-      sub += 8;
-    } else {
-      out.push_back({tag, word(sub + 4), sub + 8});
-      sub += (8 + std::size_t{word(sub + 4)} + 7) / 8 * 8;
-    }
-  }
-  return out;
-}
-
-/// The array at byte `at` is laid out as MATLAB writes it and as matio
-/// reads it, so that the two walk it alike: its size a multiple of 8 (matio
-/// steps over a struct's fields and a cell's contents without padding), its
-/// dimensions a whole number of miINT32 in a full tag (matio pads only after
+/// The array at byte `at` (its size a multiple of 8 already: matio steps
+/// over a struct's fields and a cell's contents without padding) is laid out
+/// as MATLAB writes it and as matio reads it, so that the two walk it alike:
+/// its dimensions a whole number of miINT32 in a full tag (matio pads only after
 /// an odd rank), a field's or cell's name empty (matio reads only its tag
 /// there), a struct's names exactly fields x name length, and exactly the
 /// subelements its class has (flags, dimensions, name, then the real and
 /// imaginary data, the char data, the cell's arrays or the struct's name
 /// length, names and fields): nothing that matio could take for something
 /// this check did not see.
-void check_layout(const std::string& path, std::size_t at, std::size_t size, std::size_t count, bool nested,
-                  const Words& word) {
+void check_layout(const std::string& path, std::size_t at, std::size_t size, std::size_t count,
+                  const std::array<std::size_t, 2>& names, bool nested, const Words& word) {
   const std::string where = path + ": damaged MATLAB file (the array at byte " + std::to_string(at);
-  if (size % 8 != 0) throw InputError(where + " has " + std::to_string(size) + " bytes, not a multiple of 8)");
   const std::vector<Subelement> sub = subelements(at, size, word);
   const std::uint32_t flags = word(at + 16), array_class = flags & 0xFF;
   if (sub.size() < 3 || sub[1].small || sub[1].bytes % 4 != 0 || sub[1].bytes < 8) {
@@ -360,7 +353,6 @@ void check_layout(const std::string& path, std::size_t at, std::size_t size, std
     expected = 3 + count;
     first_array = 3;
   } else if (array_class == 2) {  // mxSTRUCT_CLASS
-    const std::array<std::size_t, 2> names = struct_fields(path, at, size, word);
     if (sub[4].small || sub[4].type != 1 || sub[4].bytes != names[0] * names[1]) {
       throw InputError(where + ", a struct, has " + std::to_string(sub[4].bytes) + " bytes of names, not a multiple of " +
                        std::to_string(names[0]) + " in a full miINT8 element)");
@@ -393,9 +385,11 @@ void check_array(const std::string& path, std::size_t at, std::size_t size, bool
   const std::optional<std::size_t> count = check_array_dims(path, at, size, word);
   check_elements(path, at + 8, at + 8 + size, true, depth + 1, word, budget);
   if (count) {
+    const bool is_struct = (word(at + 16) & 0xFF) == 2;  // mxSTRUCT_CLASS
+    const std::array<std::size_t, 2> names = is_struct ? struct_fields(path, at, size, word) : std::array<std::size_t, 2>{0, 1};
     check_values(path, at, size, *count, word, budget);
-    check_container(path, at, size, *count, word, budget);
-    check_layout(path, at, size, *count, nested, word);
+    check_container(path, at, size, *count, names, word, budget);
+    check_layout(path, at, size, *count, names, nested, word);
   }
 }
 

@@ -264,6 +264,29 @@ TEST_F(MatFiles, DamagedCountsAreRefusedBeforeMatioReads) {
   }
 }
 
+// Little-endian 32-bit words, as bytes.
+std::string words32(std::initializer_list<std::uint32_t> words) {
+  std::string out;
+  for (std::uint32_t w : words) out.append(reinterpret_cast<const char*>(&w), 4);
+  return out;
+}
+
+// An miMATRIX element of `body` (its subelements).
+std::string matrix_element(const std::string& body) {
+  return words32({14, static_cast<std::uint32_t>(body.size())}) + body;
+}
+
+// `element` deflated into one miCOMPRESSED element, its stream cut to at most
+// `keep` bytes.
+std::string deflated(const std::string& element, std::size_t keep = std::string::npos) {
+  uLongf size = compressBound(static_cast<uLong>(element.size()));
+  std::string z(size, '\0');
+  EXPECT_EQ(compress(reinterpret_cast<Bytef*>(z.data()), &size, reinterpret_cast<const Bytef*>(element.data()),
+                     static_cast<uLong>(element.size())), Z_OK);
+  z.resize(std::min<std::size_t>(size, keep));
+  return words32({15, static_cast<std::uint32_t>(z.size())}) + z;
+}
+
 // Found by tests/fuzz/fuzz_mat in CI: a compressed element (miCOMPRESSED,
 // as MATLAB's -v7 writes) was checked only as a whole, so dimensions inside
 // it reached matio unchecked (2.2 GB for one 40 kB input). Its content is
@@ -275,16 +298,8 @@ TEST_F(MatFiles, CompressedElementsAreCheckedInside) {
   const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   // The file's one element (struct C), deflated into one miCOMPRESSED element.
   const auto compressed_file = [&](const std::string& element, std::size_t keep) {
-    uLongf size = compressBound(static_cast<uLong>(element.size()));
-    std::string z(size, '\0');
-    EXPECT_EQ(compress(reinterpret_cast<Bytef*>(z.data()), &size, reinterpret_cast<const Bytef*>(element.data()),
-                       static_cast<uLong>(element.size())), Z_OK);
-    z.resize(std::min<std::size_t>(size, keep));
-    const std::uint32_t tag[2] = {15u, static_cast<std::uint32_t>(z.size())};
-    std::string out = bytes.substr(0, 128);
-    out.append(reinterpret_cast<const char*>(tag), 8);
     const std::string file = path("compressed.mat");
-    std::ofstream(file, std::ios::binary | std::ios::trunc) << out + z;
+    std::ofstream(file, std::ios::binary | std::ios::trunc) << bytes.substr(0, 128) + deflated(element, keep);
     return file;
   };
   const std::string element = bytes.substr(128);
@@ -308,23 +323,12 @@ TEST_F(MatFiles, CompressedElementsAreCheckedInside) {
   }
 }
 
-std::string words32(std::initializer_list<std::uint32_t> words) {
-  std::string out;
-  for (std::uint32_t w : words) out.append(reinterpret_cast<const char*>(&w), 4);
-  return out;
-}
-
 // A level-5 file of one miCOMPRESSED element holding `element`.
 std::string compressed_element_file(const std::string& file, const std::string& element) {
-  uLongf size = compressBound(static_cast<uLong>(element.size()));
-  std::string z(size, '\0');
-  EXPECT_EQ(compress(reinterpret_cast<Bytef*>(z.data()), &size, reinterpret_cast<const Bytef*>(element.data()),
-                     static_cast<uLong>(element.size())), Z_OK);
-  z.resize(size);
   std::string header(116, ' ');
   header.replace(0, 10, "MATLAB 5.0");
   header += std::string(8, '\0') + words32({0x4d490100u});
-  std::ofstream(file, std::ios::binary | std::ios::trunc) << header + words32({15, static_cast<std::uint32_t>(z.size())}) + z;
+  std::ofstream(file, std::ios::binary | std::ios::trunc) << header + deflated(element);
   return file;
 }
 
@@ -333,14 +337,14 @@ std::string struct_element(std::uint32_t n, const std::string& slot) {
   std::string body = words32({6, 8, 2, 0}) + words32({5, 8, 1, n}) + words32({0x00010001u}) + std::string("C\0\0\0", 4) +
                      words32({0x00040005u, 8}) + words32({1, 8}) + std::string("a\0\0\0\0\0\0\0", 8);
   for (std::uint32_t i = 0; i < n; ++i) body += slot;
-  return words32({14, static_cast<std::uint32_t>(body.size())}) + body;
+  return matrix_element(body);
 }
 
 // A 1 x n double array x stored as n int8 zeros (matio converts them to 8 n bytes).
 std::string int8_double_element(std::uint32_t n) {
   std::string body = words32({6, 8, 6, 0}) + words32({5, 8, 1, n}) + words32({0x00010001u}) + std::string("x\0\0\0", 4) +
                      words32({1, n}) + std::string((n + 7) / 8 * 8, '\0');
-  return words32({14, static_cast<std::uint32_t>(body.size())}) + body;
+  return matrix_element(body);
 }
 
 // matio allocates a variable of about 200 bytes for every array and struct
@@ -423,10 +427,10 @@ TEST_F(MatFiles, AnAdversarialReviewsFindingsAreRefused) {
   const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   const std::string header = bytes.substr(0, 128), c = bytes.substr(128);
   // A 0 x 0 double array named by `name_bytes` zeros, and `extra` bytes past its padding.
-  const auto empty_double = [](std::uint32_t name_bytes, std::uint32_t extra, std::uint32_t flags) {
-    std::string body = words32({6, 8, 6 | flags, 0}) + words32({5, 8, 0, 0}) + words32({1, name_bytes}) +
+  const auto empty_double = [](std::uint32_t name_bytes, std::uint32_t extra) {
+    std::string body = words32({6, 8, 6, 0}) + words32({5, 8, 0, 0}) + words32({1, name_bytes}) +
                        std::string((name_bytes + 7) / 8 * 8, '\0') + words32({9, 0}) + std::string(extra, '\0');
-    return words32({14, static_cast<std::uint32_t>(body.size())}) + body;
+    return matrix_element(body);
   };
   // The 1 x 1 complex double z = 1 + 0i, with or without its imaginary part.
   const auto complex_one = [](bool imaginary) {
@@ -434,31 +438,23 @@ TEST_F(MatFiles, AnAdversarialReviewsFindingsAreRefused) {
     std::string body = words32({6, 8, 6 | 0x800u, 0}) + words32({5, 8, 1, 1}) + words32({0x00010001u, 'z'}) +
                        words32({9, 8}) + std::string(reinterpret_cast<const char*>(&one), 8);
     if (imaginary) body += words32({9, 8}) + std::string(reinterpret_cast<const char*>(&zero), 8);
-    return words32({14, static_cast<std::uint32_t>(body.size())}) + body;
+    return matrix_element(body);
   };
   // A 1 x 3 char array of miUTF16 data holding `data_bytes` bytes.
   const auto utf16_text = [](std::uint32_t data_bytes) {
     std::string body = words32({6, 8, 4, 0}) + words32({5, 8, 1, 3}) + words32({0x00010001u, 't'}) +
                        words32({17, data_bytes}) + std::string((data_bytes + 7) / 8 * 8, 'a');
-    return words32({14, static_cast<std::uint32_t>(body.size())}) + body;
+    return matrix_element(body);
   };
   const auto file_of = [&](const std::string& content) {
     const std::string file = path("hostile.mat");
     std::ofstream(file, std::ios::binary | std::ios::trunc) << content;
     return file;
   };
-  const auto compressed = [](const std::string& element) {
-    uLongf size = compressBound(static_cast<uLong>(element.size()));
-    std::string z(size, '\0');
-    EXPECT_EQ(compress(reinterpret_cast<Bytef*>(z.data()), &size, reinterpret_cast<const Bytef*>(element.data()),
-                       static_cast<uLong>(element.size())), Z_OK);
-    z.resize(size);
-    return words32({15, static_cast<std::uint32_t>(z.size())}) + z;
-  };
-  const std::string big = compressed(empty_double(40u << 20, 0, 0));  // inflates to 40 MiB
+  const std::string big = deflated(empty_double(40u << 20, 0));  // inflates to 40 MiB
   for (const auto& [content, words] : std::vector<std::pair<std::string, std::string>>{
            {header + words32({0x00040005u, 7}) + c, "the element at byte 128, a variable, is of data type 5, not miMATRIX"},
-           {header + empty_double(1, 4, 0) + c, "has 60 bytes, not a multiple of 8"},
+           {header + empty_double(1, 4) + c, "has 60 bytes, not a multiple of 8"},
            {header + complex_one(false) + c, "has 1 elements but its imaginary data holds 0"},
            {header + utf16_text(3) + c, "has 3 elements but its data holds 1"},
            {header + big + big + c, "inflate to more than 64 MiB in all"}}) {
@@ -470,8 +466,8 @@ TEST_F(MatFiles, AnAdversarialReviewsFindingsAreRefused) {
   // The same pieces within bounds read: C after an aligned empty array, a
   // sound complex array and a compressed element.
   const ControllerTable expected = read_table(sound);
-  for (const std::string& content : {header + empty_double(1, 0, 0) + c, header + complex_one(true) + c, header + utf16_text(6) + c,
-                                     header + compressed(empty_double(1u << 20, 0, 0)) + c}) {
+  for (const std::string& content : {header + empty_double(1, 0) + c, header + complex_one(true) + c, header + utf16_text(6) + c,
+                                     header + deflated(empty_double(1u << 20, 0)) + c}) {
     const ControllerTable t = read_table(file_of(content));
     EXPECT_EQ(t.speeds(), expected.speeds());
     EXPECT_EQ(t.push_off(), expected.push_off());
