@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <queue>
 #include <vector>
 
@@ -305,6 +306,168 @@ std::optional<GoalBound> bound(const Config& config, double target, const BoundO
   return out;
 }
 
+/// The K-step reach bound (steps_width_lower_bound). For goals [a, b] with a
+/// in a given range and b - a <= W, it refutes every chain of reachable speeds
+/// that enters the goal within K steps from one end of [0, speed_max]: up from
+/// standstill, following the slowest reachable speeds, or down from speed_max,
+/// following the fastest. A chain starts at the end window ([0, 2 dw] or
+/// [speed_max - 2 dw, speed_max]: one measurement serves it), goes on through
+/// single reachable speeds (a relaxation: one speed is easier to serve than a
+/// window), and at the last step must serve the window of the spread that one
+/// speed's landing surely has (all of it reachable, within one measurement).
+class ReachProver {
+ public:
+  enum class From { standstill, speed_max };
+
+  /// `step`: the finest box of speeds, goals and landings (rad/s).
+  ReachProver(const Config& config, const Prover& prover, From from, Range goal_bottom, double width, double step)
+      : prover_(prover), config_(config), rising_(from == From::standstill), goal_bottom_(goal_bottom),
+        width_(width), step_(step) {}
+
+  /// The edges a proof found: the speeds beyond which last-step windows (per
+  /// spread) and single speeds of earlier steps (nearest the last first) are
+  /// refuted. A proof for fewer goals (a narrower range of a, or a smaller
+  /// width) refutes at least as much, so it may start from them.
+  struct Edges {
+    std::vector<double> last, singles;
+  };
+
+  /// No chain of `steps` steps from the end enters a goal (proved). `edges`:
+  /// where a proof for more goals stopped (empty: from the end), updated.
+  bool refuted(int steps, Edges& edges) {
+    const double two_dw = R::up(2.0 * config_.disturbance.speed), top = config_.limits.speed_max;
+    const Window start = rising_ ? plain(0.0, std::min(two_dw, top), 0.0, 0.0)
+                                 : plain(std::max(0.0, R::down(top - two_dw)), top, 0.0, 0.0);
+    if (steps == 1) return goal_refuted(start);
+    const std::vector<double> s = spreads();
+    const double end = rising_ ? 0.0 : top;
+    edges.last.resize(s.size(), end);
+    edges.singles.resize(static_cast<std::size_t>(steps - 2), end);
+    // Last step: windows of spread s_i refuted beyond edge_[i] (below it rising, above it falling).
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      // A window holding a refuted one is refuted: a wider spread's edge is
+      // at least the narrower's.
+      const double from = i == 0 ? edges.last[i]
+                          : rising_ ? std::max(edges.last[i], edges.last[i - 1])
+                                    : std::min(edges.last[i], edges.last[i - 1]);
+      edges.last[i] = first_open(from, s[i], [&](const Window& w) { return goal_refuted(w); });
+    }
+    edge_ = edges.last;
+    if (steps == 2) return spread_refuted(start);
+    // Single speeds one step before the last, and earlier, refuted beyond their edge.
+    edges.singles[0] = first_open(edges.singles[0], -1.0, [&](const Window& w) { return spread_refuted(w); });
+    for (std::size_t k = 1; k < edges.singles.size(); ++k) {
+      const double beyond = edges.singles[k - 1];
+      edges.singles[k] = first_open(edges.singles[k], -1.0, [&](const Window& w) { return beyond_refuted(w, beyond); });
+    }
+    return beyond_refuted(start, edges.singles.back());
+  }
+
+ private:
+  static constexpr double kUnbounded = 1e6;  ///< rad/s: a next speed no step reaches
+
+  /// The window spreads of the last step, 0 to 2 dw.
+  std::vector<double> spreads() const {
+    constexpr int kSpreads = 8;
+    std::vector<double> s;
+    for (int i = 0; i <= kSpreads; ++i) s.push_back(R::down(2.0 * config_.disturbance.speed * i / kSpreads));
+    return s;
+  }
+
+  /// No command steps w into a goal: for a in [a0, a1], into [a0, a1 + W].
+  bool goal_refuted(const Window& w) const {
+    return split_refuted(goal_bottom_[0], goal_bottom_[1], [&](double a0, double a1) {
+      return prover_.refuted(with_next(w, a0, R::up(a1 + width_)));
+    });
+  }
+  /// No command lands w's tracked speed (its slowest rising, fastest falling) beyond `edge`.
+  bool beyond_refuted(const Window& w, double edge) const {
+    return prover_.refuted(rising_ ? with_next(w, edge, kUnbounded) : with_next(w, 0.0, edge));
+  }
+  /// Every landing of w leaves a last-step window refuted. A landing with
+  /// tracked speed e and spread sigma in the class [s_i, s_{i+1}) holds the
+  /// reachable window of spread min(sigma, 2 dw) >= s_i at e, refuted unless
+  /// e is at or beyond edge_[i]; so landings with e between edge_[i] and the
+  /// outermost edge and spread below s_{i+1}, and all landings beyond the
+  /// outermost edge, must be refuted.
+  bool spread_refuted(const Window& w) const {
+    const std::vector<double> s = spreads();
+    const double outer = rising_ ? *std::max_element(edge_.begin(), edge_.end())
+                                 : *std::min_element(edge_.begin(), edge_.end());
+    if (!beyond_refuted(w, outer)) return false;
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      const double next = i + 1 < s.size() ? s[i + 1] : kUnbounded;
+      const double lo = rising_ ? edge_[i] : outer, hi = rising_ ? outer : edge_[i];
+      if (!(lo < hi)) continue;
+      const bool ok = split_refuted(lo, hi, [&](double e0, double e1) {
+        return prover_.refuted(rising_ ? with_next(w, e0, R::up(e1 + next))
+                                       : with_next(w, std::max(0.0, R::down(e0 - next)), e1));
+      });
+      if (!ok) return false;
+    }
+    return true;
+  }
+
+  /// refute(lo', hi') for boxes covering [lo, hi], bisected down to step_.
+  template <typename Refute>
+  bool split_refuted(double lo, double hi, const Refute& refute) const {
+    if (refute(lo, hi)) return true;
+    if (hi - lo <= step_) return false;
+    const double mid = 0.5 * (lo + hi);
+    return split_refuted(lo, mid, refute) && split_refuted(mid, hi, refute);
+  }
+
+  /// The first tracked speed e from `from` (refuted before it) away from the
+  /// chain's end (a box of step_) whose window of `spread` at e ([e, e +
+  /// spread] rising, [e - spread, e] falling; spread < 0: the single speed e)
+  /// is not refuted: every e before it is. The far end of [0, speed_max] if
+  /// none is open.
+  template <typename Refute>
+  double first_open(double from, double spread, const Refute& refute) const {
+    std::vector<std::pair<double, double>> open = {rising_ ? std::pair{from, config_.limits.speed_max}
+                                                           : std::pair{0.0, from}};
+    while (!open.empty()) {
+      const auto [lo, hi] = open.back();
+      open.pop_back();
+      // Every window of the box holds its windows' common part: refuting it
+      // (thresholds at their most favourable ends) refutes them all.
+      const double bottom = rising_ || spread < 0.0 ? hi : R::down(hi - spread);
+      const double top = !rising_ || spread < 0.0 ? lo : R::up(lo + spread);
+      if (refute(plain(bottom, top, 0.0, 0.0))) continue;
+      if (hi - lo <= step_) return rising_ ? lo : hi;
+      const double mid = 0.5 * (lo + hi);
+      // Nearest the chain's end last, so that it is taken first.
+      open.push_back(rising_ ? std::pair{mid, hi} : std::pair{lo, mid});
+      open.push_back(rising_ ? std::pair{lo, mid} : std::pair{mid, hi});
+    }
+    return rising_ ? config_.limits.speed_max : 0.0;
+  }
+
+  static Window with_next(Window w, double next_lo, double next_hi) {
+    w.landing.next_lo = w.ends.next_lo = next_lo;
+    w.landing.next_hi = w.ends.next_hi = next_hi;
+    return w;
+  }
+
+  const Prover& prover_;
+  const Config& config_;
+  bool rising_;
+  Range goal_bottom_;  ///< the range of the goal's bottom a
+  double width_, step_;
+  std::vector<double> edge_;
+};
+
+/// Every goal [a, b] holding `target` with b - a <= width is refuted by one
+/// of the two chains, each starting from its `edges` (updated). (Splitting
+/// the range of a between the chains was tried: on the shipped configs each
+/// bound comes from one chain alone, at 4-5x the time.)
+bool steps_refuted(const Config& config, const Prover& prover, double target, int steps, double width, double step,
+                   ReachProver::Edges& up, ReachProver::Edges& down) {
+  const Range a{std::max(0.0, R::down(target - width)), target};
+  return ReachProver(config, prover, ReachProver::From::standstill, a, width, step).refuted(steps, up) ||
+         ReachProver(config, prover, ReachProver::From::speed_max, a, width, step).refuted(steps, down);
+}
+
 }  // namespace
 
 std::optional<GoalBound> width_lower_bound(const Config& config, double target, const BoundOptions& options) {
@@ -314,6 +477,62 @@ std::optional<GoalBound> width_lower_bound(const Config& config, double target, 
 std::optional<GoalBound> radius_lower_bound(const Config& config, double target, const BoundOptions& options) {
   return bound(config, target, options,
                [&](const Box& b) { return std::max({R::down(target - b.a1), R::down(b.b0 - target), 0.0}); });
+}
+
+std::optional<StepsBound> steps_width_lower_bound(const Config& config, double target, int steps,
+                                                  const BoundOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  if (steps < 1) throw InputError("limits: the step count must be at least 1, got " + std::to_string(steps));
+  const std::optional<GoalBound> invariant = width_lower_bound(config, target, options);
+  if (!invariant) return std::nullopt;
+  StepsBound out{steps, *invariant, false};
+  out.width.boxes = 0;
+  // Bisection on the width, refuted at `proved`, not (yet) at `open`: first
+  // with coarse boxes (each proof quick), then with fine ones just above.
+  if (!(options.reach_step > 0.0)) throw InputError("limits: the reach proof's step must be positive");
+  const double fine = options.reach_step, coarse = std::max(fine, 1.0 / 256), reach = 0.01;
+  const Prover prover(config, options);
+  // The edges of the narrowest width not refuted: a proof for a width at
+  // most that (fewer goals) may start from them, never one for a wider one.
+  ReachProver::Edges open_up, open_down;
+  double open_width = std::numeric_limits<double>::infinity();
+  const auto refuted = [&](double width, double step) {
+    ++out.width.boxes;
+    if (std::chrono::steady_clock::now() > options.deadline) out.width.timed_out = true;
+    if (out.width.timed_out) return false;
+    const bool seeded = width <= open_width;
+    ReachProver::Edges up = seeded ? open_up : ReachProver::Edges{}, down = seeded ? open_down : ReachProver::Edges{};
+    if (steps_refuted(config, prover, target, steps, width, step, up, down)) return true;
+    if (seeded) {
+      open_up = std::move(up);
+      open_down = std::move(down);
+      open_width = width;
+    }
+    return false;
+  };
+  double proved = invariant->bound, open = config.limits.speed_max;
+  const auto bisect = [&](double step) {
+    while (open - proved > options.tolerance && !out.width.timed_out) {
+      const double mid = 0.5 * (proved + open);
+      (refuted(mid, step) ? proved : open) = mid;
+    }
+  };
+  if (refuted(proved, coarse) || (fine < coarse && refuted(proved, fine))) {
+    bisect(coarse);
+    if (fine < coarse) {
+      open = std::min(config.limits.speed_max, proved + reach);
+      while (open < config.limits.speed_max && refuted(open, fine)) {
+        proved = open;
+        open = std::min(config.limits.speed_max, open + reach);
+      }
+      bisect(fine);
+    }
+    out.from_reach = proved > invariant->bound;
+  }
+  out.width.bound = proved;
+  out.width.witness = {std::max(0.0, target - open), target};  // the goal bottoms of the narrowest width not refuted
+  out.width.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return out;
 }
 
 bool window_refuted(const Config& config, double speed_lo, double speed_hi, double next_lo, double next_hi,

@@ -51,7 +51,8 @@ std::optional<double> TargetLimits::width_upper() const {
 }
 
 bool TargetLimits::bounds_timed_out() const {
-  return (width_bound && width_bound->timed_out) || (radius_bound && radius_bound->timed_out);
+  return (width_bound && width_bound->timed_out) || (radius_bound && radius_bound->timed_out) ||
+         (steps_bound && steps_bound->width.timed_out);
 }
 
 std::optional<double> TargetLimits::radius_upper() const {
@@ -74,27 +75,33 @@ LimitsReport limits(const Config& config, const std::vector<double>& targets_in,
   bound.deadline = std::min(bound.deadline, verify.deadline);
   LimitsReport report;
   report.targets.resize(targets.size());
-  // Four independent jobs per target, one thread each: the two proofs and the
-  // two certified controllers.
-  std::vector<Clock::duration> spent(4 * targets.size());
+  // Independent jobs per target, one thread each: the two proofs, the two
+  // certified controllers, and the K-step proof if asked for.
+  const std::size_t per_target = options.steps > 0 ? 5 : 4;
+  std::vector<Clock::duration> spent(per_target * targets.size());
   StageProgress progress(options.progress, "limits: bounds and controllers", spent.size());
-  detail::parallel_for(4 * targets.size(), options.threads, [&](std::size_t job) {
+  // The K-step proofs are the longest: they go first.
+  const std::size_t jobs = spent.size(), slow = options.steps > 0 ? targets.size() : 0;
+  detail::parallel_for(jobs, options.threads, [&](std::size_t order) {
     const auto job_start = Clock::now();
-    TargetLimits& t = report.targets[job / 4];
-    const double target = targets[job / 4];
-    switch (job % 4) {
+    const std::size_t job = order < slow ? 4 * targets.size() + order : order - slow;
+    const std::size_t k = job < 4 * targets.size() ? job / 4 : job - 4 * targets.size();
+    TargetLimits& t = report.targets[k];
+    const double target = targets[k];
+    switch (job < 4 * targets.size() ? job % 4 : 4) {
       case 0: t.width_bound = width_lower_bound(config, target, bound); break;
       case 1: t.radius_bound = radius_lower_bound(config, target, bound); break;
       case 2: t.narrowest = certified_narrowest(config, target, GoalMeasure::width, options, verify); break;
-      default: t.centred = certified_narrowest(config, target, GoalMeasure::radius, options, verify); break;
+      case 3: t.centred = certified_narrowest(config, target, GoalMeasure::radius, options, verify); break;
+      default: t.steps_bound = steps_width_lower_bound(config, target, options.steps, bound); break;
     }
-    spent[job] = Clock::now() - job_start;
+    spent[per_target * k + (job < 4 * targets.size() ? job % 4 : 4)] = Clock::now() - job_start;
     progress.done();
   });
   for (std::size_t k = 0; k < targets.size(); ++k) {
     report.targets[k].target = targets[k];
     Clock::duration total{};
-    for (int j = 0; j < 4; ++j) total += spent[4 * k + static_cast<std::size_t>(j)];
+    for (std::size_t j = 0; j < per_target; ++j) total += spent[per_target * k + j];
     report.targets[k].seconds = std::chrono::duration<double>(total).count();
   }
   report.seconds = std::chrono::duration<double>(Clock::now() - start).count();
@@ -134,6 +141,13 @@ nlohmann::json to_json(const LimitsReport& report) {
                                                     : nlohmann::json()},
                        {"narrowest_controller", controller(t.narrowest)},
                        {"centred_controller", controller(t.centred)},
+                       {"steps_width_lower_bound",
+                        t.steps_bound ? nlohmann::json{{"steps", t.steps_bound->steps},
+                                                       {"bound", t.steps_bound->width.bound},
+                                                       {"from_reach", t.steps_bound->from_reach},
+                                                       {"widths_tried", t.steps_bound->width.boxes},
+                                                       {"seconds", t.steps_bound->width.seconds}}
+                                      : nlohmann::json()},
                        {"bounds_timed_out", t.bounds_timed_out()},
                        {"seconds", t.seconds}});
   }
@@ -144,7 +158,8 @@ nlohmann::json to_json(const LimitsReport& report) {
            "lower bounds: the step map and failure modes of docs/model.md; errors anywhere in the closed box D at every "
            "step (only its corners in dl and dphi and the ends of dp are used); commands in [0, push_off_max] x [0, "
            "step_angle_max], any function of the measured speed; a goal set is an interval of true speeds holding "
-           "the target that is robustly invariant. Upper bounds: goal sets the verifier certifies for controllers "
+           "the target that is robustly invariant; for steps_width_lower_bound also one that every true speed of [0, "
+           "speed_max], standstill and speed_max included, enters within that many worst-case steps. Upper bounds: goal sets the verifier certifies for controllers "
            "ipwalk builds."}};
 }
 

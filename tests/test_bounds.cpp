@@ -1,11 +1,14 @@
 #include "ipwalk/bounds.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <map>
 #include <random>
 
 #include <gtest/gtest.h>
 
 #include "fixtures.hpp"
+#include "ipwalk/design.hpp"
 #include "ipwalk/window.hpp"
 
 namespace ipwalk {
@@ -125,6 +128,124 @@ TEST(Bounds, StoppedAtTheDeadlineTheBoundIsProvedButWeaker) {
     EXPECT_LE(early->bound, full->bound);
     EXPECT_LT(early->boxes, full->boxes);
   }
+}
+
+/// One step of true speeds [s, t] (s == t: one speed) under a command, at
+/// every corner of D in double precision: the lowest and highest next speed,
+/// or nullopt if some corner fails.
+std::optional<Range> grid_image(const Config& c, double s, double t, double p, double phi) {
+  const Disturbance& d = c.disturbance;
+  Range out{std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()};
+  for (double w : {s, t})
+    for (double sp : {-1.0, 1.0})
+      for (double sa : {-1.0, 1.0})
+        for (double sl : {-1.0, 1.0}) {
+          const Step<double> st =
+              step(w, p + sp * d.push_off, phi + sa * d.step_angle, c.walker.leg_length + sl * d.leg_length, c.walker);
+          if (first_failure(st)) return std::nullopt;
+          out = {std::min(out[0], st.speed_next), std::max(out[1], st.speed_next)};
+        }
+  return out;
+}
+
+/// The relaxed chain the K-step proof refutes, searched on a control grid:
+/// the end window of one measurement, single speeds (the slowest reachable
+/// rising, the fastest falling), and at the last step the window of the
+/// spread a landing has. Returns the narrowest goal holding the target
+/// (bottom >= 0) that some grid chain of `steps` steps lands in. Every chain
+/// kept is a real chain of the relaxed problem (states are deduplicated on a
+/// 1/1000 grid, keeping real values), so no goal narrower than the proved
+/// bound may be found (when the bound comes from that chain).
+double grid_chain_width(const Config& c, double target, int steps, bool rising, int grid) {
+  const double dw = c.disturbance.speed, top = c.limits.speed_max;
+  // A state: the window's tracked end (lowest rising, highest falling) and spread.
+  std::map<long, std::pair<double, double>> states;
+  states[0] = {rising ? 0.0 : top, 2.0 * dw};
+  double best = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < steps; ++k) {
+    std::map<long, std::pair<double, double>> next;
+    for (const auto& [key, state] : states) {
+      const auto [end, spread] = state;
+      const double s = rising ? end : std::max(0.0, end - spread), t = rising ? std::min(top, end + spread) : end;
+      for (int j = 0; j < grid; ++j) {
+        for (int i = 0; i < grid; ++i) {
+          const std::optional<Range> r =
+              grid_image(c, s, t, c.limits.push_off_max * i / (grid - 1), c.limits.step_angle_max * j / (grid - 1));
+          if (!r) continue;
+          if (k + 1 == steps) {
+            best = std::min(best, std::max((*r)[1], target) - std::max(0.0, std::min((*r)[0], target)));
+            continue;
+          }
+          const double e = rising ? (*r)[0] : (*r)[1];
+          // Single speeds until the step before the last, then its landing's window.
+          const double w = k + 2 == steps ? std::min((*r)[1] - (*r)[0], 2.0 * dw) : 0.0;
+          auto [it, fresh] = next.try_emplace(std::lround(e * 1000.0), std::pair{e, w});
+          if (!fresh && w < it->second.second) it->second = {e, w};
+        }
+      }
+    }
+    states = std::move(next);
+  }
+  return best;
+}
+
+// The K-step proof tries to break: a grid search of the very chains it
+// refutes, up from standstill and down from speed_max, finds none landing in
+// a goal narrower than the bound; and the search finds one not much wider,
+// so the proof is not loose for the problem it solves. The reach proof must
+// raise the bound above the invariant one in both cases (ranger-code: fast
+// target from standstill, slow target from speed_max).
+TEST(StepsBound, NoGridChainLandsInAGoalNarrowerThanTheBound) {
+  const Config c = code_config();
+  BoundOptions o;
+  o.reach_step = 1.0 / 256;  // the coarse phase only: quicker, a little weaker
+  for (double target : {c.targets[2], c.targets[0]}) {
+    const std::optional<StepsBound> b = steps_width_lower_bound(c, target, 3, o);
+    ASSERT_TRUE(b);
+    const std::optional<GoalBound> invariant = width_lower_bound(c, target, o);
+    EXPECT_TRUE(b->from_reach) << target;
+    EXPECT_GT(b->width.bound, invariant->bound + 0.01) << target;
+    const double up = grid_chain_width(c, target, 3, true, 40), down = grid_chain_width(c, target, 3, false, 40);
+    EXPECT_LE(b->width.bound, std::max(up, down)) << target << ": a grid chain lands in a narrower goal";
+    EXPECT_LT(std::max(up, down), b->width.bound + 0.03) << target;
+  }
+}
+
+// A certified controller is a counterexample to any bound above its width:
+// each design's certified goal width at its certified step count must be at
+// least the K-step bound (coarse and fine phases, proofs starting from
+// earlier ones' edges). Table I's dw at 2 and 3 steps, where a bug in that
+// reuse once claimed no goal at all, and the code's at 3.
+TEST(StepsBound, NoCertifiedDesignIsNarrowerThanTheBound) {
+  BoundOptions o;
+  o.reach_step = 1.0 / 512;
+  for (const auto& [c, steps] : {std::pair{testing::paper_config(), 2}, std::pair{testing::paper_config(), 3},
+                                 std::pair{code_config(), 3}}) {
+    {
+      DesignOptions d;
+      d.max_steps = steps;
+      d.bound.reset();
+      const double target = c.targets[2];
+      const DesignReport r = design(c, {target}, d);
+      ASSERT_EQ(r.controllers.size(), 1u);
+      const VerifyReport& cert = r.controllers[0].certificate;
+      ASSERT_TRUE(cert.certified && cert.goal_set && cert.max_steps_to_goal) << c.name << " " << steps;
+      const std::optional<StepsBound> b = steps_width_lower_bound(c, target, *cert.max_steps_to_goal, o);
+      ASSERT_TRUE(b);
+      EXPECT_LE(b->width.bound, (*cert.goal_set)[1] - (*cert.goal_set)[0])
+          << c.name << ": certified in " << *cert.max_steps_to_goal << " steps, yet the bound is above its width";
+      EXPECT_GE(b->width.bound, width_lower_bound(c, target, o)->bound);
+    }
+  }
+}
+
+TEST(StepsBound, RejectsBadInput) {
+  const Config c = code_config();
+  EXPECT_THROW(steps_width_lower_bound(c, 1.0, 0), InputError);
+  EXPECT_THROW(steps_width_lower_bound(c, -1.0, 3), InputError);
+  BoundOptions o;
+  o.reach_step = 0.0;
+  EXPECT_THROW(steps_width_lower_bound(c, 1.0, 3, o), InputError);
 }
 
 TEST(Bounds, RejectsBadInput) {

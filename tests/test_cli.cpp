@@ -207,6 +207,31 @@ TEST(Cli, LimitsBracketsTheGoalWidthAndWritesJson) {
   EXPECT_LE(t["radius_lower_bound"].get<double>(), t["radius_upper_bound"].get<double>());
   EXPECT_LE(t["width_upper_bound"].get<double>() / t["width_lower_bound"].get<double>(), 1.10);
   EXPECT_EQ(t["goal_set_upper_bound"].size(), 2u);
+  EXPECT_TRUE(t["steps_width_lower_bound"].is_null());  // only with --steps
+}
+
+// --steps K adds the proved width bound of goal sets entered within K steps:
+// never below the invariant bound, never above what ipwalk certifies within
+// K steps (the narrowest controller needs more than 3 here, so only the
+// first holds for it); K out of range is a usage error.
+TEST(Cli, LimitsStepsAddsTheKStepBound) {
+  const std::string json = temp("limits-steps.json", "");
+  const std::string config = src("grids/ranger-code.yaml");
+  const CommandResult r = run("limits " + config + " --target 1.2786711852544423 --steps 3 --json " + json);
+  EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("within 3 worst-case steps: proved width >="), std::string::npos) << r.output;
+  std::ifstream in(json);
+  const nlohmann::json t = nlohmann::json::parse(in)["targets"][0];
+  const nlohmann::json& b = t["steps_width_lower_bound"];
+  ASSERT_TRUE(b.is_object()) << t.dump();
+  EXPECT_EQ(b["steps"].get<int>(), 3);
+  EXPECT_GE(b["bound"].get<double>(), t["width_lower_bound"].get<double>());
+  EXPECT_LE(b["bound"].get<double>(), t["width_upper_bound"].get<double>());
+  for (const char* steps : {"0", "21", "x"}) {
+    const CommandResult bad = run("limits " + config + " --steps " + steps);
+    EXPECT_EQ(bad.code, 2) << steps << ": " << bad.output;
+    EXPECT_NE(bad.output.find("--steps"), std::string::npos) << bad.output;
+  }
 }
 
 TEST(Cli, BadInputGivesAClearErrorAndExitCode2) {

@@ -185,6 +185,14 @@ void print_limits(const LimitsReport& report, std::ostream& out) {
                  : std::string("none"))
         << " | " << fixed(t.seconds, 3) << " |\n";
   }
+  for (const TargetLimits& t : report.targets) {
+    if (!t.steps_bound) continue;
+    const StepsBound& b = *t.steps_bound;
+    out << "target " << fixed(t.target) << ", entered from all of [0, speed_max] within " << b.steps
+        << " worst-case steps: proved width >= " << fixed(b.width.bound) << (b.width.timed_out ? "*" : "")
+        << (b.from_reach ? " (the reach proof)" : " (the invariant bound: the reach proof adds nothing)") << ", "
+        << fixed(b.width.seconds, 1) << " s\n";
+  }
   out << "total " << fixed(report.seconds, 3) << " s\n";
 }
 
@@ -195,6 +203,7 @@ struct Args {
   std::optional<int> cells, points;
   std::vector<double> targets;
   std::string max_steps = "3", target_range;
+  int limit_steps = 0;  ///< limits --steps
   VerifyOptions verify;
   SimulateOptions simulate;
   DesignOptions design;
@@ -644,6 +653,7 @@ int run_verify_family(const Config& config, const Args& a, const nlohmann::json&
 int run_limits(const Config& config, const Args& a) {
   LimitsOptions o;
   o.threads = a.design.threads;
+  o.steps = a.limit_steps;
   o.progress = a.verify.progress;
   o.verify.deadline = Deadline(a.design.time_limit, "limits").when();  // no certificate finished past it
   const LimitsReport report = limits(config, a.targets, o);
@@ -837,6 +847,10 @@ int main(int argc, char** argv) {
   config_arg(limits_cmd);
   limits_cmd->add_option("--target", a.targets, "target speeds, rad/s (default: the config's)");
   limits_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(kThreadRange);
+  limits_cmd
+      ->add_option("--steps", a.limit_steps,
+                   "also prove the width bound of goal sets every speed enters within K worst-case steps (10-40 s)")
+      ->check(CLI::Range(1, 20));
   limits_cmd->add_option("--json", a.json_path, "write the bounds as JSON");
   time_limit_arg(limits_cmd, a.design.time_limit, kCertifying);
 

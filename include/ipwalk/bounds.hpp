@@ -35,6 +35,9 @@ struct BoundOptions {
   int angle_depth = 12;        ///< bisections of the commanded step angle per window (at most 30)
   int middle_windows = 3;      ///< windows tried between the lowest and the highest
   std::size_t max_boxes = 400000;  ///< give up (no bound) beyond this many (a, b) boxes
+  /// rad/s: the finest box of speeds, goal bottoms and landings of the K-step
+  /// proof (steps_width_lower_bound); coarser is quicker and weaker.
+  double reach_step = 1.0 / 1024;
   /// Past this, the search stops with the bound proved so far (timed_out).
   std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
 };
@@ -54,6 +57,26 @@ struct GoalBound {
 /// holding `target`; nullopt if the search exceeds options.max_boxes.
 std::optional<GoalBound> width_lower_bound(const Config& config, double target, const BoundOptions& options = {});
 std::optional<GoalBound> radius_lower_bound(const Config& config, double target, const BoundOptions& options = {});
+
+/// A proved lower bound on the width of a goal set that every speed enters
+/// within a number of worst-case steps.
+struct StepsBound {
+  int steps = 0;
+  GoalBound width;          ///< bound: no such goal set holding the target is narrower; boxes: widths tried
+  bool from_reach = false;  ///< the reach proof raised it above width_lower_bound's
+};
+
+/// The proved lower bound on the width of any goal set [a, b] holding
+/// `target` that a static measured-speed feedback holds (width_lower_bound's
+/// proof) and makes every true speed of [0, speed_max], standstill and
+/// speed_max included, enter within `steps` worst-case steps. For each goal,
+/// it refutes the chain of the slowest reachable speeds up from standstill or
+/// that of the fastest down from speed_max: the end window of one
+/// measurement, single reachable speeds after it (a relaxation), and at the
+/// last step the window of the spread a landing surely has, served into the
+/// goal. Widths bisected to options.tolerance; same assumptions as above.
+std::optional<StepsBound> steps_width_lower_bound(const Config& config, double target, int steps,
+                                                  const BoundOptions& options = {});
 
 /// The inner test, exposed for tests: true when it is proved that no command
 /// keeps every true speed of [speed_lo, speed_hi] stepping fall-free into

@@ -19,6 +19,9 @@ struct LimitsOptions {
   /// Widenings of the narrowest invariant goal tried for a certified
   /// controller, as shares of its width (or radius), smallest first.
   std::vector<double> excesses = {0.005, 0.01, 0.02, 0.04, 0.08};
+  /// > 0: also prove, per target, the width bound of goal sets every speed
+  /// enters within this many worst-case steps (steps_width_lower_bound).
+  int steps = 0;
   int threads = 0;       ///< 0 = all cores; the result does not depend on it
   VerifyOptions verify;  ///< cells default to config.verify_cells
   ProgressReport progress{};  ///< told the share of the proofs and controllers done (empty: none)
@@ -27,6 +30,7 @@ struct LimitsOptions {
 struct TargetLimits {
   double target = 0.0;
   std::optional<GoalBound> width_bound, radius_bound;  ///< proved lower bounds
+  std::optional<StepsBound> steps_bound;               ///< proved, if options.steps > 0
   /// The certified controllers of the upper bounds: the narrowest goal set,
   /// and the one of least radius about the target.
   std::optional<DesignedController> narrowest, centred;
@@ -50,7 +54,8 @@ struct LimitsReport {
 LimitsReport limits(const Config& config, const std::vector<double>& targets, const LimitsOptions& options = {});
 
 /// {"targets": [{"target", "width_lower_bound", "width_upper_bound", "radius_lower_bound",
-/// "radius_upper_bound", "goal_set_upper_bound", "bounds_timed_out", "seconds", ...}], "seconds",
+/// "radius_upper_bound", "goal_set_upper_bound", "steps_width_lower_bound": {"steps", "bound",
+/// "from_reach", "seconds"} or null, "bounds_timed_out", "seconds", ...}], "seconds",
 /// "timed_out", "assumptions"}
 nlohmann::json to_json(const LimitsReport& report);
 
