@@ -319,6 +319,14 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
     }
   });
   for (std::size_t k = 0; k < targets.size(); ++k) report.controllers[k].width_bound = bounds[k];
+  if (options.steps_bound) {
+    const BoundOptions steps_options = bound_options.value_or(BoundOptions{});
+    detail::parallel_for(targets.size(), options.threads, [&](std::size_t k) {
+      DesignedController& c = report.controllers[k];
+      if (!c.certified()) return;
+      c.steps_bound = steps_width_lower_bound(config, targets[k], *c.certificate.max_steps_to_goal, steps_options);
+    });
+  }
   name_uniquely(config, report.controllers);
   if (progress) {
     for (const DesignedController& c : report.controllers) progress(c.name + ": " + (c.note.empty() ? "ok" : c.note));
@@ -362,6 +370,15 @@ nlohmann::json summary_json(const DesignedController& c) {
                       {"width_ratio", c.table && r.goal_set && c.width_bound && c.width_bound->bound > 0.0
                                           ? nlohmann::json(width_of(*r.goal_set) / c.width_bound->bound)
                                           : nlohmann::json()},
+                      {"steps_width_lower_bound",
+                       c.steps_bound ? nlohmann::json{{"steps", c.steps_bound->steps},
+                                                      {"bound", c.steps_bound->width.bound},
+                                                      {"from_reach", c.steps_bound->from_reach},
+                                                      {"seconds", c.steps_bound->width.seconds}}
+                                     : nlohmann::json()},
+                      {"steps_width_ratio", c.table && r.goal_set && c.steps_bound && c.steps_bound->width.bound > 0.0
+                                                ? nlohmann::json(width_of(*r.goal_set) / c.steps_bound->width.bound)
+                                                : nlohmann::json()},
                       {"designed_goal", c.table ? nlohmann::json(c.designed_goal) : nlohmann::json()},
                       {"front", front_json(c)},
                       {"nodes", c.table ? nlohmann::json(c.table->size()) : nlohmann::json()},

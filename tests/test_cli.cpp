@@ -196,6 +196,25 @@ TEST(Cli, DesignMaxStepsTakesACountOrNone) {
   std::filesystem::remove_all(dir);
 }
 
+// --steps-bound: beside each certified design, the proved bound of goal sets
+// entered within its certified worst-case steps, which that design (a
+// counterexample to anything higher) can never beat.
+TEST(Cli, DesignStepsBoundIsNeverAboveTheDesign) {
+  const auto dir = std::filesystem::temp_directory_path() / ("ipwalk-cli-steps-" + std::to_string(::getpid()));
+  const CommandResult r = run("design " + src("grids/ranger-code.yaml") +
+                              " --target 1.2786711852544423 --steps-bound --out " + dir.string());
+  EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("within 3 worst-case steps (proved"), std::string::npos) << r.output;
+  std::ifstream in(dir / "report.json");
+  const nlohmann::json c = nlohmann::json::parse(in)["controllers"][0];
+  ASSERT_TRUE(c["steps_width_lower_bound"].is_object()) << c.dump();
+  EXPECT_EQ(c["steps_width_lower_bound"]["steps"], c["max_steps_to_goal"]);
+  EXPECT_LE(c["steps_width_lower_bound"]["bound"].get<double>(), c["width"].get<double>());
+  EXPECT_GE(c["steps_width_lower_bound"]["bound"].get<double>(), c["width_lower_bound"].get<double>());
+  EXPECT_GE(c["steps_width_ratio"].get<double>(), 1.0);
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Cli, LimitsBracketsTheGoalWidthAndWritesJson) {
   const std::string json = temp("limits.json", "");
   const CommandResult r = run("limits " + src("grids/ranger-code.yaml") + " --target 1.9180067778816634 --json " + json);

@@ -159,6 +159,14 @@ void print_design(const DesignReport& report, std::ostream& out) {
     out << "\n";
   }
   for (const DesignedController& c : report.controllers) {
+    if (!c.steps_bound || !c.certificate.goal_set) continue;
+    const double width = (*c.certificate.goal_set)[1] - (*c.certificate.goal_set)[0], bound = c.steps_bound->width.bound;
+    out << c.name << ": no static feedback gets every speed into a goal set narrower than " << fixed(bound)
+        << (c.steps_bound->width.timed_out ? "*" : "") << " within " << c.steps_bound->steps
+        << " worst-case steps (proved" << (c.steps_bound->from_reach ? "" : ": the invariant bound") << "); this one is "
+        << (bound > 0.0 ? fixed(width / bound, 2) + "x that" : std::string("-")) << "\n";
+  }
+  for (const DesignedController& c : report.controllers) {
     if (!c.note.empty()) out << "WARNING: " << c.name << ": " << c.note << "\n";
   }
   if (std::any_of(report.controllers.begin(), report.controllers.end(),
@@ -836,6 +844,8 @@ int main(int argc, char** argv) {
                          "for the narrowest with any finite count (default 3)");
   design_cmd->add_option("--max-nodes", a.design.max_nodes, "most table nodes (default: the config's engine.max_nodes)")
       ->check(CLI::Range(4, 100000));
+  design_cmd->add_flag("--steps-bound", a.design.steps_bound,
+                       "also prove the width bound of goal sets entered within each design's worst-case steps (2-25 s a target)");
   design_cmd->add_flag("--certify-front", a.design.certify_front,
                        "also build and certify a table for every point of the width-steps front (slower)");
   design_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(kThreadRange);

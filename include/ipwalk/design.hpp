@@ -31,6 +31,10 @@ struct DesignOptions {
   /// The proved lower bound on the goal width reported beside each design
   /// (nullopt: none); coarser than `ipwalk limits` uses, to keep design fast.
   std::optional<BoundOptions> bound = BoundOptions{2e-3, 12, 1, 400000};
+  /// Also prove, per certified controller, the width bound of goal sets
+  /// entered within its certified worst-case steps (steps_width_lower_bound,
+  /// with `bound`'s options; 2-25 s a target).
+  bool steps_bound = false;
   int threads = 0;    ///< 0 = all cores; the result does not depend on it
   VerifyOptions verify;  ///< cells default to config.verify_cells
   /// Seconds in all (0: none). Past it no certificate is finished: the
@@ -62,6 +66,9 @@ struct DesignedController {
   std::optional<Range> narrowest;        ///< the design engine's narrowest invariant goal
   std::vector<FrontPoint> front;         ///< the design engine's front (steps ascending)
   std::optional<GoalBound> width_bound;  ///< proved: no goal set of any static feedback is narrower
+  /// Proved (DesignOptions::steps_bound): none is narrower that every speed
+  /// enters within the certified worst-case steps.
+  std::optional<StepsBound> steps_bound;
   int attempts = 0;                      ///< tables built before this one was kept
   std::string note;                      ///< why it is not certified, or falls short of what was asked
   bool timed_out = false;                ///< the time limit stopped the design or its certificate: unknown
