@@ -223,11 +223,12 @@ void bind_design(py::module_& m) {
   m.def(
       "design",
       [](const PyConfig& c, const std::vector<double>& targets, std::optional<int> max_steps,
-         std::optional<int> max_nodes, bool certify_front, int threads) {
+         std::optional<int> max_nodes, bool certify_front, bool steps_bound, int threads) {
         DesignOptions o;
         o.max_steps = max_steps;
         o.max_nodes = max_nodes;
         o.certify_front = certify_front;
+        o.steps_bound = steps_bound;
         o.threads = threads;
         return released([&] {
           const DesignReport report = design(c.config, targets, o);
@@ -239,17 +240,21 @@ void bind_design(py::module_& m) {
         });
       },
       py::arg("config"), py::arg("targets") = std::vector<double>{}, py::arg("max_steps") = 3,
-      py::arg("max_nodes") = py::none(), py::arg("certify_front") = false, py::arg("threads") = 0,
+      py::arg("max_nodes") = py::none(), py::arg("certify_front") = false, py::arg("steps_bound") = false,
+      py::arg("threads") = 0,
       "`ipwalk design`: {\"report\": report.json, \"exports\": [each <name>.json]} (max_steps=None: any finite count).");
   m.def(
       "limits",
-      [](const PyConfig& c, const std::vector<double>& targets, int threads) {
+      [](const PyConfig& c, const std::vector<double>& targets, int steps, int threads) {
+        if (steps < 0 || steps > 20) throw InputError("limits: steps must be in 1..20 (0: none), got " + std::to_string(steps));
         LimitsOptions o;
+        o.steps = steps;
         o.threads = threads;
         return released([&] { return to_json(limits(c.config, targets, o)); });
       },
-      py::arg("config"), py::arg("targets") = std::vector<double>{}, py::arg("threads") = 0,
-      "Proved lower and certified upper bounds on the goal set; the dict of `ipwalk limits --json`.");
+      py::arg("config"), py::arg("targets") = std::vector<double>{}, py::arg("steps") = 0, py::arg("threads") = 0,
+      "Proved lower and certified upper bounds on the goal set; the dict of `ipwalk limits --json` "
+      "(steps=K: also the bound of goal sets entered within K worst-case steps, `--steps K`).");
   m.def(
       "markov",
       [](const PyConfig& c, const ControllerTable& t, std::optional<double> target, int bins, double scale,

@@ -153,15 +153,17 @@ def paper_check(config, table, target=None):
     return _ipwalk.paper_check(config, as_table(table, config, target), target)
 
 
-def design(config, targets=(), max_steps=3, max_nodes=None, certify_front=False, threads=0):
+def design(config, targets=(), max_steps=3, max_nodes=None, certify_front=False, steps_bound=False, threads=0):
     """``ipwalk design``: {"report": report.json, "exports": [each exported <name>.json]}.
-    max_steps=None: the narrowest goal set with any finite worst-case step count."""
-    return _ipwalk.design(_config(config), list(targets), max_steps, max_nodes, certify_front, threads)
+    max_steps=None: the narrowest goal set with any finite worst-case step count;
+    steps_bound=True: also the proved bound for each design's worst-case steps (``--steps-bound``)."""
+    return _ipwalk.design(_config(config), list(targets), max_steps, max_nodes, certify_front, steps_bound, threads)
 
 
-def limits(config, targets=(), threads=0):
-    """Proved lower / certified upper bounds on the goal set per target (``ipwalk limits --json``)."""
-    return _ipwalk.limits(_config(config), list(targets), threads)
+def limits(config, targets=(), steps=0, threads=0):
+    """Proved lower / certified upper bounds on the goal set per target (``ipwalk limits --json``);
+    steps=K: also the bound of goal sets entered within K worst-case steps (``--steps K``)."""
+    return _ipwalk.limits(_config(config), list(targets), steps, threads)
 
 
 def markov(config, table, target=None, bins=2000, scale=1.0, distribution="paper", threads=0):

@@ -48,6 +48,15 @@ def test_limits_equals_cli(tmp_path):
     assert strip_timing(ours) == strip_timing(read_json(tmp_path / "l.json"))
 
 
+def test_limits_steps_equals_cli(tmp_path):
+    slow = 0.6393355926272212
+    run_cli("limits", CONFIG, "--target", slow, "--steps", 3, "--json", tmp_path / "l.json")
+    ours = ipwalk.limits(CONFIG, targets=[slow], steps=3)
+    bound = ours["targets"][0]["steps_width_lower_bound"]
+    assert bound["steps"] == 3 and bound["bound"] >= ours["targets"][0]["width_lower_bound"]
+    assert strip_timing(ours) == strip_timing(read_json(tmp_path / "l.json"))
+
+
 def test_nlp_equals_cli(tmp_path):
     run_cli("nlp", CONFIG, "--points", 6, "--out", tmp_path)
     ours = ipwalk.nlp(CONFIG, points=6)
