@@ -80,11 +80,9 @@ LimitsReport limits(const Config& config, const std::vector<double>& targets_in,
   const std::size_t per_target = options.steps > 0 ? 5 : 4;
   std::vector<Clock::duration> spent(per_target * targets.size());
   StageProgress progress(options.progress, "limits: bounds and controllers", spent.size());
-  // The K-step proofs are the longest: they go first.
-  const std::size_t jobs = spent.size(), slow = options.steps > 0 ? targets.size() : 0;
-  detail::parallel_for(jobs, options.threads, [&](std::size_t order) {
+  // The K-step proofs (the longest) last, so that a time limit leaves the others done.
+  detail::parallel_for(spent.size(), options.threads, [&](std::size_t job) {
     const auto job_start = Clock::now();
-    const std::size_t job = order < slow ? 4 * targets.size() + order : order - slow;
     const std::size_t k = job < 4 * targets.size() ? job / 4 : job - 4 * targets.size();
     TargetLimits& t = report.targets[k];
     const double target = targets[k];

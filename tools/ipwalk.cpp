@@ -163,7 +163,11 @@ void print_design(const DesignReport& report, std::ostream& out) {
     const double width = (*c.certificate.goal_set)[1] - (*c.certificate.goal_set)[0], bound = c.steps_bound->width.bound;
     out << c.name << ": no static feedback gets every speed into a goal set narrower than " << fixed(bound)
         << (c.steps_bound->width.timed_out ? "*" : "") << " within " << c.steps_bound->steps
-        << " worst-case steps (proved" << (c.steps_bound->from_reach ? "" : ": the invariant bound") << "); this one is "
+        << " worst-case steps (proved"
+        << (c.steps_bound->width.timed_out ? ", stopped by the time limit"
+            : c.steps_bound->from_reach    ? ""
+                                           : ": the invariant bound")
+        << "); this one is "
         << (bound > 0.0 ? fixed(width / bound, 2) + "x that" : std::string("-")) << "\n";
   }
   for (const DesignedController& c : report.controllers) {
@@ -198,7 +202,10 @@ void print_limits(const LimitsReport& report, std::ostream& out) {
     const StepsBound& b = *t.steps_bound;
     out << "target " << fixed(t.target) << ", entered from all of [0, speed_max] within " << b.steps
         << " worst-case steps: proved width >= " << fixed(b.width.bound) << (b.width.timed_out ? "*" : "")
-        << (b.from_reach ? " (the reach proof)" : " (the invariant bound: the reach proof adds nothing)") << ", "
+        << (b.width.timed_out ? " (stopped by the time limit: proved, but weaker)"
+            : b.from_reach    ? " (the reach proof)"
+                              : " (the invariant bound: the reach proof adds nothing)")
+        << ", "
         << fixed(b.width.seconds, 1) << " s\n";
   }
   out << "total " << fixed(report.seconds, 3) << " s\n";
