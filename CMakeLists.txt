@@ -85,6 +85,19 @@ target_link_libraries(ipwalk_core
   PUBLIC Eigen3::Eigen Ceres::ceres Boost::boost Threads::Threads nlohmann_json::nlohmann_json
   PRIVATE yaml-cpp PkgConfig::IPOPT PkgConfig::MATIO ZLIB::ZLIB PkgConfig::SLEEF ${UMFPACK_LIBRARY})
 target_include_directories(ipwalk_core PRIVATE ${UMFPACK_INCLUDE_DIR})
+# MUMPS, Ipopt's linear solver: from 5.3 on (its save/restore feature) every
+# call computes the size of a save file, which src/nlp.cpp replaces. The
+# version comes from the header Debian ships with the library.
+find_file(IPWALK_DMUMPS_HEADER dmumps_c.h PATH_SUFFIXES mumps MUMPS)
+if(IPWALK_DMUMPS_HEADER)
+  file(STRINGS ${IPWALK_DMUMPS_HEADER} IPWALK_MUMPS_VERSION_LINE REGEX "#define MUMPS_VERSION \"[0-9.]+\"")
+  string(REGEX MATCH "[0-9]+\\.[0-9]+(\\.[0-9]+)?" IPWALK_MUMPS_VERSION "${IPWALK_MUMPS_VERSION_LINE}")
+endif()
+if(IPWALK_MUMPS_VERSION AND IPWALK_MUMPS_VERSION VERSION_GREATER_EQUAL 5.3 AND IPWALK_MUMPS_VERSION VERSION_LESS 6)
+  set(IPWALK_MUMPS_SAVE_SIZE_HOOK ON)  # tests/test_nlp.cpp checks the hook is bound
+  set_property(SOURCE src/nlp.cpp APPEND PROPERTY COMPILE_DEFINITIONS IPWALK_MUMPS_SAVE_SIZE_HOOK)
+  message(STATUS "MUMPS ${IPWALK_MUMPS_VERSION}: the NLP skips its save-size computation")
+endif()
 
 add_executable(ipwalk tools/ipwalk.cpp tools/plot_command.cpp)
 target_compile_options(ipwalk PRIVATE ${IPWALK_WARNINGS})

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <cstdint>
 #include <cstring>
 #include <iostream>
 #include <random>
@@ -38,6 +39,23 @@ Number CpuTime() {
 }
 Number SysTime() { return 0.0; }
 }  // namespace Ipopt
+#endif
+
+#ifdef IPWALK_MUMPS_SAVE_SIZE_HOOK
+// MUMPS 5.3 to 5.x (Ipopt's linear solver) ends every call, and starts every
+// solve, by computing the size a save file (JOB=7) of its whole structure
+// would take: a walk over its 200-odd components by name, each a Fortran string
+// comparison; a fifth of an NLP point here. Ipopt never saves, and the sizes
+// only fill informational outputs (KEEP8(55-58), RINFO(7-8), RINFOG(17-18))
+// that nothing reads, so this definition, which libdmumps calls through its
+// PLT, reports them as 0. Factorisations and solutions do not depend on it
+// (the NLP tables are the same byte for byte); CMake defines the macro only
+// for a MUMPS version that has this routine (CMakeLists.txt, from dmumps_c.h).
+extern "C" void __dmumps_save_restore_MOD_dmumps_compute_memory_save(void* /*id*/, std::int64_t* file_size,
+                                                                     std::int64_t* structure_size) {
+  *file_size = 0;
+  *structure_size = 0;
+}
 #endif
 
 namespace ipwalk {

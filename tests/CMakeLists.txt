@@ -7,6 +7,9 @@ foreach(name IN LISTS IPWALK_TESTS)
                              IPWALK_C_COMPILER="${CMAKE_C_COMPILER}")
   gtest_discover_tests(test_${name} DISCOVERY_TIMEOUT 60)
 endforeach()
+if(IPWALK_MUMPS_SAVE_SIZE_HOOK)
+  target_compile_definitions(test_nlp PRIVATE IPWALK_MUMPS_SAVE_SIZE_HOOK)
+endif()
 
 # The installed package, used from outside: find_package(ipwalk) and
 # pkg-config (default build only: a consumer built without the sanitizers

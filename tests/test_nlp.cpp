@@ -145,6 +145,22 @@ TEST(Nlp, IpoptTimesItselfWithIpwalksClock) {
 #endif
 }
 
+TEST(Nlp, MumpsSkipsItsSaveSizeThroughIpwalksHook) {
+#ifdef IPWALK_MUMPS_SAVE_SIZE_HOOK
+  const char* symbol = "__dmumps_save_restore_MOD_dmumps_compute_memory_save";
+  void* bound = dlsym(RTLD_DEFAULT, symbol);  // what libdmumps's calls resolve to
+  ASSERT_NE(bound, nullptr) << symbol;
+  Dl_info where{};
+  ASSERT_NE(dladdr(bound, &where), 0) << symbol;
+  EXPECT_EQ(std::string(where.dli_fname).find("mumps"), std::string::npos) << symbol << " is " << where.dli_fname << "'s";
+  // And the solver still solves through it: a point of the robust problem.
+  const Config c = code_config();
+  EXPECT_TRUE(solve_point(c, 1.0, c.targets[1]).solved);
+#else
+  GTEST_SKIP() << "no MUMPS 5.3-5.x header found: MUMPS computes its save size";
+#endif
+}
+
 TEST(Nlp, TablesDoNotDependOnTheProcessCount) {
   const Config c = code_config();
   NlpOptions one, two;
