@@ -335,9 +335,11 @@ class ReachProver {
   /// No chain of `steps` steps from the end enters a goal (proved). `edges`:
   /// where a proof for more goals stopped (empty: from the end), updated.
   bool refuted(int steps, Edges& edges) {
-    const double two_dw = R::up(2.0 * config_.disturbance.speed), top = config_.limits.speed_max;
+    // The end window of one measurement (y = dw, or speed_max - dw), rounded
+    // inward: a part of a window is served wherever the window is.
+    const double two_dw = R::down(2.0 * config_.disturbance.speed), top = config_.limits.speed_max;
     const Window start = rising_ ? plain(0.0, std::min(two_dw, top), 0.0, 0.0)
-                                 : plain(std::max(0.0, R::down(top - two_dw)), top, 0.0, 0.0);
+                                 : plain(std::min(top, std::max(0.0, R::up(top - two_dw))), top, 0.0, 0.0);
     if (steps == 1) return goal_refuted(start);
     const std::vector<double> s = spreads();
     const double end = rising_ ? 0.0 : top;
@@ -429,10 +431,11 @@ class ReachProver {
     while (!open.empty()) {
       const auto [lo, hi] = open.back();
       open.pop_back();
-      // Every window of the box holds its windows' common part: refuting it
-      // (thresholds at their most favourable ends) refutes them all.
-      const double bottom = rising_ || spread < 0.0 ? hi : R::down(hi - spread);
-      const double top = !rising_ || spread < 0.0 ? lo : R::up(lo + spread);
+      // Every window of the box holds its windows' common part (rounded
+      // inward): refuting it (thresholds at their most favourable ends)
+      // refutes them all.
+      const double bottom = rising_ || spread < 0.0 ? hi : R::up(hi - spread);
+      const double top = !rising_ || spread < 0.0 ? lo : R::down(lo + spread);
       if (refute(plain(bottom, top, 0.0, 0.0))) continue;
       if (hi - lo <= step_) return rising_ ? lo : hi;
       const double mid = 0.5 * (lo + hi);

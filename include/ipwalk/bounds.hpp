@@ -4,8 +4,10 @@
 //
 // What the bound assumes: the step map and failure modes of docs/model.md; the
 // disturbance box D of the config, whose errors may take any value in it at
-// every step (only its corners in (dl, dphi) and the ends of dp are used, so
-// the bound also holds if the errors only take those values); commands in
+// every step (width_lower_bound and radius_lower_bound use only its corners in
+// (dl, dphi) and the ends of dp, so they also hold if the errors only take
+// those values; steps_width_lower_bound needs the whole box, whose landings
+// from a window form an interval); commands in
 // [0, push_off_max] x [0, step_angle_max] chosen as any function of the
 // measured speed; and "holds" meaning robust invariance: from every true
 // speed of [a, b] and every measurement of it, every step is fall-free and
