@@ -65,14 +65,14 @@ class YamlSection {
 
   YamlSection section(const std::string& key) {
     seen_.insert(key);
-    if (!node_[key]) throw InputError(source_ + ": missing key '" + qualified(key) + "'");
+    if (!node_[key]) throw missing(key);
     return YamlSection(node_[key], source_, qualified(key));
   }
 
   double number(const std::string& key) {
     seen_.insert(key);
     const YAML::Node value = node_[key];
-    if (!value) throw InputError(source_ + ": missing key '" + qualified(key) + "'");
+    if (!value) throw missing(key);
     return to_number(value, qualified(key));
   }
 
@@ -97,7 +97,7 @@ class YamlSection {
   std::vector<double> numbers(const std::string& key) {
     seen_.insert(key);
     const YAML::Node value = node_[key];
-    if (!value) throw InputError(source_ + ": missing key '" + qualified(key) + "'");
+    if (!value) throw missing(key);
     if (!value.IsSequence()) throw InputError(source_ + ": key '" + qualified(key) + "' must be a list of numbers");
     std::vector<double> out;
     for (std::size_t i = 0; i < value.size(); ++i) {
@@ -115,6 +115,33 @@ class YamlSection {
   }
 
  private:
+  /// "missing key", naming a key of the section that looks like a typo of it.
+  InputError missing(const std::string& key) const {
+    std::string message = source_ + ": missing key '" + qualified(key) + "'";
+    for (const auto& entry : node_) {
+      const std::string other = entry.first.Scalar();
+      if (!seen_.count(other) && edit_distance(other, key) <= 2) {
+        message += " (it has the unknown key '" + qualified(other) + "': a typo?)";
+        break;
+      }
+    }
+    return InputError(message);
+  }
+  /// Levenshtein distance (keys are short).
+  static std::size_t edit_distance(const std::string& a, const std::string& b) {
+    std::vector<std::size_t> row(b.size() + 1);
+    for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+    for (std::size_t i = 1; i <= a.size(); ++i) {
+      std::size_t diagonal = row[0];
+      row[0] = i;
+      for (std::size_t j = 1; j <= b.size(); ++j) {
+        const std::size_t above = row[j];
+        row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+        diagonal = above;
+      }
+    }
+    return row[b.size()];
+  }
   std::string label() const { return path_.empty() ? "<top level>" : path_; }
   std::string qualified(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
 

@@ -96,6 +96,12 @@ TEST(Cli, VerifyTakesTheTargetADesignJsonCarries) {
   r = run("verify " + src("grids/ranger-paper.yaml") + " " + without + " --cells 50");
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_NE(r.output.find("--target is required"), std::string::npos) << r.output;
+  // A JSON that is no table (a design's report.json) says why, not that a target is missing.
+  const std::string report = temp("report.json", R"({"controllers": [], "format": "ipwalk-design-report"})");
+  r = run("verify " + src("grids/ranger-paper.yaml") + " " + report);
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("unknown key 'controllers'"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("--target is required"), std::string::npos) << r.output;
 }
 
 TEST(Cli, DesignWritesCertifiedTablesTheFrontAndTheBound) {

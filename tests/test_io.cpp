@@ -81,6 +81,8 @@ TEST(Config, ErrorsNameFileKeyAndValue) {
   expect_error("  speed_max: 2.5573423705088847       # rad/s = 0.8 sqrt(g/l)\n", "\n", {"missing key", "limits.speed_max"});
   expect_error("table_points: 50", "table_points: 2.5", {"table_points", "whole number"});
   expect_error("table_points: 50", "table_pionts: 50", {"unknown key", "table_pionts"});
+  // A required key misspelt: the message names the missing key and the typo.
+  expect_error("mass: 9.91", "mas: 9.91", {"missing key", "walker.mass", "unknown key", "walker.mas'", "typo"});
   expect_error("  measured_pieces: 8", "  measured_pieces: 0", {"engine.measured_pieces", "0"});
   expect_error("  step_angle_steps: 128", "  step_angle_steps: 3", {"engine.step_angle_steps", "3"});
   EXPECT_NE(config_error("walker: [1, 2\n").find("malformed YAML"), std::string::npos);

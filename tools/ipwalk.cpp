@@ -92,17 +92,20 @@ void print_verify(const std::string& label, const VerifyReport& r, std::ostream&
       << (r.max_steps_to_goal ? std::to_string(*r.max_steps_to_goal) : std::string("none (some speeds never arrive)"))
       << "\n  paper's notion (eq. 17): Lyapunov decrease proved everywhere outside " << range_text(r.lyapunov_goal_set)
       << "\n";
-  const std::size_t shown = std::min<std::size_t>(r.counterexamples.size(), 3);
-  for (std::size_t i = 0; i < shown; ++i) {
-    const Counterexample& c = r.counterexamples[i];
+  // Three of them (neighbouring cells can share one: each is shown once).
+  std::vector<std::string> shown;
+  std::size_t used = 0;
+  for (; used < r.counterexamples.size() && shown.size() < 3; ++used) {
+    const Counterexample& c = r.counterexamples[used];
     char buf[256];
     std::snprintf(buf, sizeof buf,
                   "  counterexample: omega %.6f, measured %.6f, applied p %.6f, phi %.6f, l %.6f -> %s (margin %.3g)\n",
                   c.speed, c.speed_measured, c.push_off, c.step_angle, c.leg_length,
                   std::string(to_string(c.mode)).c_str(), c.margin);
-    out << buf;
+    if (std::find(shown.begin(), shown.end(), buf) == shown.end()) shown.emplace_back(buf);
   }
-  if (r.counterexamples.size() > shown) out << "  ... " << r.counterexamples.size() - shown << " more counterexamples\n";
+  for (const std::string& line : shown) out << line;
+  if (r.counterexamples.size() > used) out << "  ... " << r.counterexamples.size() - used << " more counterexamples\n";
   if (r.timed_out) out << "  TIME LIMIT reached: the cells not analysed in time are unknown\n";
   out << "  " << (r.certified ? "CERTIFIED: fall-free and viable over all of [0, speed_max]" : "NOT CERTIFIED") << " ("
       << fixed(r.seconds, 3) << " s)\n";
@@ -288,6 +291,13 @@ std::optional<double> target_of(const Args& a, const std::string& table_path) {
   return std::nullopt;
 }
 
+/// A table without a target: a file that is no table says so first; a
+/// table is refused for want of --target.
+[[noreturn]] void require_target(const Config& config, const Args& a) {
+  read_table(a.table_path, a.target).check_limits(config.limits, a.table_path);
+  throw InputError(a.table_path + ": --target is required (the table does not carry a target)");
+}
+
 int run_verify_family(const Config& config, const Args& a, const nlohmann::json& j);
 
 int run_verify(const Config& config, Args a) {
@@ -295,7 +305,7 @@ int run_verify(const Config& config, Args a) {
     return run_verify_family(config, a, j);
   }
   if (!a.target) a.target = target_of(a, a.table_path);
-  if (!a.target) throw InputError(a.table_path + ": --target is required (the table does not carry a target)");
+  if (!a.target) require_target(config, a);
   a.verify.cells = a.cells.value_or(config.verify_cells);
   const VerifyReport report = verify(config, load_table(config, a), *a.target, a.verify);
   progress_done(a);
@@ -752,7 +762,7 @@ int run_nlp(const Config& config, const Args& a) {
 
 int run_paper_check(const Config& config, Args a) {
   if (!a.target) a.target = target_of(a, a.table_path);
-  if (!a.target) throw InputError(a.table_path + ": --target is required (the table does not carry a target)");
+  if (!a.target) require_target(config, a);
   if (!(*a.target >= 0.0 && *a.target <= config.limits.speed_max)) {
     throw InputError("paper-check: --target " + std::to_string(*a.target) + " is outside [0, speed_max]");
   }

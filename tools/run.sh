@@ -14,13 +14,22 @@ cmake --preset default > /dev/null
 cmake --build --preset default
 echo
 echo "== ipwalk design $config --out $out"
+# The tables this design writes: those newer than this mark (the folder may
+# hold tables of another config from earlier runs).
+mark="$(mktemp)"
+trap 'rm -f "$mark"' EXIT
 ./build/ipwalk design "$config" --out "$out"
+mapfile -t tables < <(find "$out" -maxdepth 1 -name '*.csv' -newer "$mark" | sort)
+if [ "${#tables[@]}" -eq 0 ]; then
+  echo "run.sh: found no table that the design wrote to $out" >&2
+  exit 1
+fi
 # Each controller's figures next to its table (ipwalk plot), where the Python
 # module was built.
 plots=no
 designed=()
 if ./build/ipwalk plot --help > /dev/null 2>&1; then plots=yes; fi
-for table in "$out"/*.csv; do
+for table in "${tables[@]}"; do
   stem="${table%.csv}"
   echo
   echo "== ipwalk verify $config $stem.json   (an independent check of the exported table)"
