@@ -272,9 +272,16 @@ void warn_about(const Config& config, const Args& a, const ControllerTable& tabl
   }
 }
 
-ControllerTable load_table(const Config& config, const Args& a) {
-  const ControllerTable table = read_table(a.table_path, a.target);
+/// The table file, read and checked against the config's limits.
+ControllerTable checked_table(const Config& config, const Args& a) {
+  ControllerTable table = read_table(a.table_path, a.target);
   table.check_limits(config.limits, a.table_path);
+  return table;
+}
+
+/// checked_table, with warnings about what it does not cover.
+ControllerTable load_table(const Config& config, const Args& a) {
+  ControllerTable table = checked_table(config, a);
   warn_about(config, a, table);
   return table;
 }
@@ -294,7 +301,7 @@ std::optional<double> target_of(const Args& a, const std::string& table_path) {
 /// A table without a target: a file that is no table says so first; a
 /// table is refused for want of --target.
 [[noreturn]] void require_target(const Config& config, const Args& a) {
-  read_table(a.table_path, a.target).check_limits(config.limits, a.table_path);
+  checked_table(config, a);
   throw InputError(a.table_path + ": --target is required (the table does not carry a target)");
 }
 
