@@ -52,11 +52,11 @@ class Prover {
         const double applied = angle + sa * d.step_angle;
         if (!(applied > 0.0 && applied < 0.25 * M_PI)) return false;
         const StepGeometry<double> g = step_geometry(applied, config_.walker.leg_length + sl * d.leg_length, config_.walker);
-        const TargetThresholds<double> x = target_thresholds(w.landing, d.push_off, 0.0, g);
-        const TargetThresholds<double> e = target_thresholds(w.ends, d.push_off, 0.0, g);
-        if (!(e.flight_early > 0.0)) return false;
-        least = std::max({least, x.reach, e.stall});
-        most = std::min({most, x.overshoot, e.strike, e.lift});
+        const TargetThresholds<double> x =
+            target_thresholds(swings(w, g), std::max(0.0, w.landing.next_lo), w.landing.next_hi, d.push_off, 0.0, g);
+        if (!(x.flight_early > 0.0)) return false;
+        least = std::max({least, x.reach, x.stall});
+        most = std::min({most, x.overshoot, x.strike, x.lift});
       }
     }
     return least < most - 1e-9;
@@ -179,33 +179,30 @@ class Prover {
       if (!boost::numeric::overlap(mean_value, x.a)) return x.a;  // cannot happen for sound bounds
       return boost::numeric::intersect(mean_value, x.a);
     };
-    const auto evaluate = [&](const SpeedTarget<double>& t) {
-      const SpeedTarget<Interval> i = interval_target(t);
-      const Thresholds at_centre = target_thresholds(i, Interval(config_.disturbance.push_off), Interval(0.0), c.centre);
-      const TargetThresholds<AngleSlope> over =
-          target_thresholds(SpeedTarget<AngleSlope>{AngleSlope(i.speed_lo), AngleSlope(i.speed_hi), AngleSlope(i.next_lo),
-                                                    AngleSlope(i.next_hi)},
-                            AngleSlope(Interval(config_.disturbance.push_off)), AngleSlope(Interval(0.0)), c.over);
-      return Thresholds{tight(at_centre.reach, over.reach),         tight(at_centre.stall, over.stall),
-                        tight(at_centre.overshoot, over.overshoot), tight(at_centre.strike, over.strike),
-                        tight(at_centre.lift, over.lift),           tight(at_centre.flight_early, over.flight_early)};
-    };
-    return combine(evaluate(w.landing), evaluate(w.ends));
+    const Interval next_lo(std::max(0.0, w.landing.next_lo)), next_hi(w.landing.next_hi);
+    const Interval push_error(config_.disturbance.push_off), no_margin(0.0);
+    const Thresholds at_centre = target_thresholds(swings(w, c.centre), next_lo, next_hi, push_error, no_margin, c.centre);
+    const TargetThresholds<AngleSlope> over = target_thresholds(
+        swings(w, c.over), AngleSlope(next_lo), AngleSlope(next_hi), AngleSlope(push_error), AngleSlope(no_margin), c.over);
+    return Thresholds{tight(at_centre.reach, over.reach),         tight(at_centre.stall, over.stall),
+                      tight(at_centre.overshoot, over.overshoot), tight(at_centre.strike, over.strike),
+                      tight(at_centre.lift, over.lift),           tight(at_centre.flight_early, over.flight_early)};
   }
 
   /// The thresholds over a node's angles by the natural extension.
   Thresholds natural_thresholds(const Window& w, const Corner& c) const {
-    const Interval push_error(config_.disturbance.push_off), no_margin(0.0);
-    return combine(target_thresholds(interval_target(w.landing), push_error, no_margin, c.natural),
-                   target_thresholds(interval_target(w.ends), push_error, no_margin, c.natural));
+    return target_thresholds(swings(w, c.natural), Interval(std::max(0.0, w.landing.next_lo)), Interval(w.landing.next_hi),
+                             Interval(config_.disturbance.push_off), Interval(0.0), c.natural);
   }
 
-  static SpeedTarget<Interval> interval_target(const SpeedTarget<double>& t) {
-    return {Interval(t.speed_lo), Interval(t.speed_hi), Interval(std::max(0.0, t.next_lo)), Interval(t.next_hi)};
-  }
-  /// The landing thresholds of one, the failure modes of the other.
-  static Thresholds combine(const Thresholds& landing, const Thresholds& ends) {
-    return {landing.reach, ends.stall, landing.overshoot, ends.strike, ends.lift, ends.flight_early};
+  /// The swings of a window's thresholds (the landing thresholds at its
+  /// `landing` speeds, the failure modes at its `ends`), each distinct speed's once.
+  template <typename T>
+  static ThresholdSwings<T> swings(const Window& w, const StepGeometry<T>& g) {
+    const auto at = [&](double speed) { return swing_down(T(speed), g); };
+    const Swing<T> landing_slow = at(w.landing.speed_lo), landing_fast = at(w.landing.speed_hi);
+    return {landing_slow, landing_fast, w.ends.speed_lo == w.landing.speed_lo ? landing_slow : at(w.ends.speed_lo),
+            w.ends.speed_hi == w.landing.speed_hi ? landing_fast : at(w.ends.speed_hi)};
   }
 
   const Corners& corners_of(std::uint32_t node) const {

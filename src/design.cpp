@@ -47,6 +47,13 @@ bool meets(const VerifyReport& r, std::optional<int> max_steps) {
 
 double width_of(const Range& r) { return r[1] - r[0]; }
 
+/// Front options whose levels stop at `max_steps` (if any): a goal of more
+/// steps is of no use to a design within them, so it need not be grown.
+FrontOptions within_steps(FrontOptions fo, std::optional<int> max_steps) {
+  if (max_steps) fo.max_steps = std::min(fo.max_steps, *max_steps);
+  return fo;
+}
+
 /// The narrowest goal of the front within the asked steps, its width pushed
 /// down by bisection against the next narrower front point.
 std::optional<GoalChoice> choose(const WindowModel& model, double target, const std::vector<FrontPoint>& front,
@@ -59,9 +66,10 @@ std::optional<GoalChoice> choose(const WindowModel& model, double target, const 
   // The next narrower point of the front needs more steps; below the
   // narrowest invariant goal nothing is invariant.
   double fails = it != front.rbegin() ? (it - 1)->width : width_of(narrowest);
+  const FrontOptions within = within_steps(fo, max_steps);
   for (int i = 0; i < 4; ++i) {
     const double w = 0.5 * (fails + width_of(best.goal));
-    const std::optional<GoalChoice> g = best_goal_of_width(model, target, w, fo);
+    const std::optional<GoalChoice> g = best_goal_of_width(model, target, w, within);
     if (g && (!max_steps || g->steps <= *max_steps)) best = *g;
     else fails = w;
   }
@@ -170,8 +178,9 @@ DesignedController design_target(const Config& config, const WindowModel& model,
     // wider: the narrowest goal there (with what was learned) within the steps.
     double width = width_of(goal->goal) * (learned ? 1.0 : 1.03);
     goal.reset();
+    const FrontOptions within = within_steps(entering, options.max_steps);
     for (int widen = 0; widen < 8 && !goal; ++widen, width *= 1.03) {
-      const std::optional<GoalChoice> g = best_goal_of_width(model, target, width, entering);
+      const std::optional<GoalChoice> g = best_goal_of_width(model, target, width, within);
       if (g && (!options.max_steps || g->steps <= *options.max_steps)) goal = g;
     }
   }

@@ -62,6 +62,9 @@ std::optional<GoalChoice> best_goal_of_width(const WindowModel& model, double ta
   for (int i = 0; i < n; ++i) {
     const double a = n == 1 ? lo : lo + (hi - lo) * i / (n - 1);
     const Range goal{a, a + width};
+    // A goal needing more steps than the best so far cannot replace it: its
+    // levels need not be grown beyond those.
+    if (best) so.max_steps = best->steps;
     const std::optional<int> steps = Synthesis(model, goal, so).levels().steps();
     if (!steps) continue;
     const auto off_centre = [&](const Range& g) { return std::abs(0.5 * (g[0] + g[1]) - target); };

@@ -1,6 +1,9 @@
 #include "ipwalk/window.hpp"
 
+#include <algorithm>
+#include <limits>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -29,6 +32,41 @@ TEST(Thresholds, AreTheStepSolvedForThePushOff) {
     EXPECT_NEAR(heel_strike_margin(swing, x.strike, g), 0.0, 1e-9);
     EXPECT_NEAR(at(x.lift).margins[static_cast<int>(FailureMode::flight_late)], 0.0, 1e-9);
     EXPECT_DOUBLE_EQ(x.flight_early, flight_early_margin(swing, g));
+  }
+}
+
+// push_off_window divides once per geometry: its window must be, to the bit,
+// the extremes of every target's own thresholds (contiguous targets, as the
+// engine makes them, share swings; gaps and repeats do not).
+TEST(Thresholds, WindowIsTheExtremeOfEachTargetsThresholds) {
+  const Walker walker;
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> angle(0.05, 0.7), leg(0.9, 1.02), speed(0.0, 2.2), next(-0.1, 2.0),
+      error(0.0, 0.8), margin(0.0, 0.05);
+  std::uniform_int_distribution<int> count(1, 5);
+  for (int i = 0; i < 5000; ++i) {
+    const StepGeometry<double> g = step_geometry(angle(rng), leg(rng), walker);
+    const double push_error = error(rng), heel_margin = margin(rng);
+    std::vector<SpeedTarget<double>> targets;
+    double lo = speed(rng);
+    for (int k = count(rng); k > 0; --k) {
+      const double hi = lo + 0.1 * speed(rng), n = next(rng);
+      targets.push_back({lo, hi, n, n + 0.2 + 0.1 * speed(rng)});
+      lo = rng() % 3 == 0 ? speed(rng) : hi;  // mostly contiguous
+    }
+    double least = -std::numeric_limits<double>::infinity(), most = std::numeric_limits<double>::infinity();
+    double flight_early = most;
+    for (SpeedTarget<double> t : targets) {
+      t.next_lo = std::max(t.next_lo, 0.0);
+      const TargetThresholds<double> x = target_thresholds(t, push_error, heel_margin, g);
+      least = std::max({least, x.reach, x.stall});
+      most = std::min({most, x.overshoot, x.strike, x.lift});
+      flight_early = std::min(flight_early, x.flight_early);
+    }
+    const PushOffWindow<double> w = push_off_window<double>(targets, push_error, heel_margin, g);
+    ASSERT_EQ(w.least, least) << "case " << i;
+    ASSERT_EQ(w.most, most) << "case " << i;
+    ASSERT_EQ(w.flight_early, flight_early) << "case " << i;
   }
 }
 

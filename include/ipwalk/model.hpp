@@ -240,11 +240,24 @@ T speed_after_strike_for(const T& speed_next, const StepGeometry<T>& geometry) {
   return sqrt(speed_next * speed_next + geometry.drop);  // eq. 3 inverted
 }
 
+/// Eq. 2 solved for the push-off, before its division by push_gain: the
+/// speed the push-off must add to the unpowered heel-strike's.
+template <typename T>
+T push_off_gain_needed(const Swing<T>& swing, const T& speed_plus) {
+  return speed_plus - swing.speed_unpowered;  // eq. 2 inverted, numerator
+}
+
+/// ... and the push-off that adds it (eq. 2: push_gain per unit push-off).
+template <typename T>
+T push_off_adding(const T& gain_needed, const StepGeometry<T>& geometry) {
+  return gain_needed / geometry.push_gain;  // eq. 2 inverted
+}
+
 /// Eq. 2 solved for the push-off: the applied push-off after which the speed
 /// just after heel-strike is `speed_plus`.
 template <typename T>
 T push_off_for(const Swing<T>& swing, const T& speed_plus, const StepGeometry<T>& geometry) {
-  return (speed_plus - swing.speed_unpowered) / geometry.push_gain;  // eq. 2 inverted
+  return push_off_adding(push_off_gain_needed(swing, speed_plus), geometry);
 }
 
 /// Eq. 5 solved for the push-off: heel-strike pushes only below this.

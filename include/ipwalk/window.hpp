@@ -18,6 +18,7 @@
 #include <cmath>
 #include <limits>
 #include <span>
+#include <type_traits>
 #include <vector>
 
 #include "ipwalk/model.hpp"
@@ -46,22 +47,50 @@ struct TargetThresholds {
   T reach, stall, overshoot, strike, lift, flight_early;
 };
 
+/// The swings (eq. 1) at the slowest and the fastest speed a threshold is
+/// taken at: the landing thresholds (reach, overshoot) at `landing_*`, the
+/// failure modes (stall, strike, lift, flight_early) at `ends_*`. One target
+/// passes the same swings twice; a caller relaxing a family of targets passes
+/// different ones (and computes each distinct swing once).
+template <typename T>
+struct ThresholdSwings {
+  Swing<T> landing_slow, landing_fast, ends_slow, ends_fast;
+};
+
+template <typename T>
+TargetThresholds<T> target_thresholds(const ThresholdSwings<T>& s, const T& next_lo, const T& next_hi,
+                                      const T& push_error, const T& heel_margin, const StepGeometry<T>& geometry) {
+  return {push_off_for(s.landing_slow, speed_after_strike_for(next_lo, geometry), geometry) + push_error,
+          push_off_for(s.ends_slow, geometry.fall_back_limit, geometry) + push_error,             // eq. 6, lower
+          push_off_for(s.landing_fast, speed_after_strike_for(next_hi, geometry), geometry) - push_error,
+          heel_strike_push_limit(s.ends_slow, geometry) - heel_margin - push_error,               // eq. 5
+          push_off_for(s.ends_fast, geometry.flight_limit, geometry) - push_error,                // eq. 6, upper
+          flight_early_margin(s.ends_fast, geometry)};                                            // eq. 4
+}
+
 template <typename T>
 TargetThresholds<T> target_thresholds(const SpeedTarget<T>& t, const T& push_error, const T& heel_margin,
                                       const StepGeometry<T>& geometry) {
   const Swing<T> slow = swing_down(t.speed_lo, geometry), fast = swing_down(t.speed_hi, geometry);
-  return {push_off_for(slow, speed_after_strike_for(t.next_lo, geometry), geometry) + push_error,
-          push_off_for(slow, geometry.fall_back_limit, geometry) + push_error,                 // eq. 6, lower
-          push_off_for(fast, speed_after_strike_for(t.next_hi, geometry), geometry) - push_error,
-          heel_strike_push_limit(slow, geometry) - heel_margin - push_error,                   // eq. 5
-          push_off_for(fast, geometry.flight_limit, geometry) - push_error,                    // eq. 6, upper
-          flight_early_margin(fast, geometry)};                                                // eq. 4
+  return target_thresholds(ThresholdSwings<T>{slow, fast, slow, fast}, t.next_lo, t.next_hi, push_error, heel_margin,
+                           geometry);
 }
 
 /// For one geometry: the commanded push-offs that serve every target lie in
 /// [least, most]; eq. 4's margin at the fastest speed must be > 0. Targets
 /// must be non-empty; a next_lo below 0 counts as 0 (any speed that reaches
 /// mid-stance).
+/// Whether two speeds are the same (their swings then are): compared in
+/// double; other scalar types never count as the same.
+template <typename T>
+bool same_value(const T& a, const T& b) {
+  if constexpr (std::is_same_v<T, double>) {
+    return a == b;
+  } else {
+    return false;
+  }
+}
+
 template <typename T>
 struct PushOffWindow {
   T least;
@@ -74,18 +103,32 @@ PushOffWindow<T> push_off_window(std::span<const SpeedTarget<T>> targets, const 
                                  const StepGeometry<T>& geometry) {
   using std::max;
   using std::min;
-  const T zero = constant<T>(0.0);
-  PushOffWindow<T> w{constant<T>(-std::numeric_limits<double>::infinity()),
-                     constant<T>(std::numeric_limits<double>::infinity()),
-                     constant<T>(std::numeric_limits<double>::infinity())};
-  for (SpeedTarget<T> t : targets) {
-    t.next_lo = max(t.next_lo, zero);
-    const TargetThresholds<T> x = target_thresholds(t, push_error, heel_margin, geometry);
-    w.least = max(w.least, max(x.reach, x.stall));
-    w.most = min(w.most, min(x.overshoot, min(x.strike, x.lift)));
-    w.flight_early = min(w.flight_early, x.flight_early);
+  // target_thresholds for every target, with the divisions taken out: each
+  // threshold rises with its numerator (push_gain, cos(2 phi) > 0), and so does
+  // its rounded value in double, so the extreme of the thresholds is the
+  // threshold of the extreme numerator, bit for bit; that is divided once. A
+  // swing is computed once where a target starts at the speed the last ends.
+  const T zero = constant<T>(0.0), inf = constant<T>(std::numeric_limits<double>::infinity());
+  T least = -inf, most = inf, flight_early = inf;
+  Swing<T> least_strike{zero, zero, inf};  // only its strike is read (eq. 5)
+  const SpeedTarget<T>* last = nullptr;
+  Swing<T> last_fast{};
+  for (const SpeedTarget<T>& t : targets) {
+    const Swing<T> slow = last && same_value(t.speed_lo, last->speed_hi) ? last_fast : swing_down(t.speed_lo, geometry);
+    const Swing<T> fast = swing_down(t.speed_hi, geometry);
+    least = max(least, max(push_off_gain_needed(slow, speed_after_strike_for(max(t.next_lo, zero), geometry)),
+                           push_off_gain_needed(slow, geometry.fall_back_limit)));  // eq. 6, lower
+    most = min(most, min(push_off_gain_needed(fast, speed_after_strike_for(t.next_hi, geometry)),
+                         push_off_gain_needed(fast, geometry.flight_limit)));       // eq. 6, upper
+    least_strike.strike = min(least_strike.strike, slow.strike);                     // eq. 5
+    flight_early = min(flight_early, flight_early_margin(fast, geometry));           // eq. 4
+    last = &t;
+    last_fast = fast;
   }
-  return w;
+  return {push_off_adding(least, geometry) + push_error,
+          min(push_off_adding(most, geometry) - push_error,
+              heel_strike_push_limit(least_strike, geometry) - heel_margin - push_error),
+          flight_early};
 }
 
 /// Margins the design keeps so that what it builds can be proved.
