@@ -1,6 +1,10 @@
 #include "ipwalk/interval.hpp"
 
+#include <bit>
 #include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -18,6 +22,66 @@ TEST(OutwardRounding, ArithmeticEnclosesExactResults) {
   const Interval root = sqrt(Interval(2.0));
   EXPECT_LE(static_cast<long double>(root.lower()), std::sqrt(2.0L));
   EXPECT_GE(static_cast<long double>(root.upper()), std::sqrt(2.0L));
+}
+
+// down and up move every finite double at least one ulp outward, over all
+// magnitudes (subnormals and the largest included), keep the infinities, and
+// carry a NaN: the bound is what every rounded operation relies on.
+TEST(OutwardRounding, StepsAtLeastOneUlpOutward) {
+  std::mt19937_64 rng(11);
+  const double max = std::numeric_limits<double>::max(), tiny = std::numeric_limits<double>::denorm_min();
+  std::vector<double> xs = {0.0, -0.0, tiny, -tiny, max, -max, std::numeric_limits<double>::min(), 1.0, -1.0};
+  for (int i = 0; i < 200000; ++i) {
+    // Random bit patterns: every exponent, subnormals included.
+    const double x = std::bit_cast<double>(rng());
+    if (std::isfinite(x)) xs.push_back(x);
+  }
+  for (double x : xs) {
+    ASSERT_LE(OutwardRounding::down(x), std::nextafter(x, -INFINITY)) << x;
+    ASSERT_GE(OutwardRounding::up(x), std::nextafter(x, INFINITY)) << x;
+    // ... and not absurdly far: within three ulps (a relative 2^-51 and a subnormal).
+    ASSERT_GE(OutwardRounding::down(x), x - (std::abs(x) * 0x1p-51 + 2 * tiny)) << x;
+    ASSERT_LE(OutwardRounding::up(x), x + (std::abs(x) * 0x1p-51 + 2 * tiny)) << x;
+  }
+  for (double inf : {INFINITY, -INFINITY}) {
+    EXPECT_EQ(OutwardRounding::down(inf), inf);
+    EXPECT_EQ(OutwardRounding::up(inf), inf);
+  }
+  EXPECT_TRUE(std::isnan(OutwardRounding::down(NAN)));
+  EXPECT_TRUE(std::isnan(OutwardRounding::up(NAN)));
+}
+
+// ipwalk's interval product against Boost.Interval's own, bit for bit, on
+// every sign case, zeros of both signs, infinities, empty (NaN) operands and
+// random magnitudes.
+TEST(OutwardRounding, ProductIsBoostsToTheBit) {
+  const double inf = INFINITY, big = std::numeric_limits<double>::max(), tiny = std::numeric_limits<double>::denorm_min();
+  std::vector<double> ends = {0.0, -0.0, 1.0, -1.0, 2.5, -3.0, inf, -inf, big, -big, tiny, -tiny, 1e-300, -1e300};
+  std::mt19937_64 rng(13);
+  std::uniform_real_distribution<double> unit(-4.0, 4.0);
+  for (int i = 0; i < 40; ++i) ends.push_back(std::ldexp(unit(rng), static_cast<int>(rng() % 200) - 100));
+  std::vector<Interval> boxes = {Interval::empty()};
+  for (double a : ends)
+    for (double b : ends)
+      if (a <= b) boxes.emplace_back(a, b);
+  const auto same = [](double a, double b) {
+    return (std::isnan(a) && std::isnan(b)) || std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
+  };
+  for (const Interval& x : boxes) {
+    for (const Interval& y : boxes) {
+      const Interval ours = x * y;
+      const Interval boost = boost::numeric::operator*(x, y);
+      ASSERT_TRUE(same(ours.lower(), boost.lower()) && same(ours.upper(), boost.upper()))
+          << "[" << x.lower() << ", " << x.upper() << "] * [" << y.lower() << ", " << y.upper() << "]: ["
+          << ours.lower() << ", " << ours.upper() << "] against Boost's [" << boost.lower() << ", " << boost.upper() << "]";
+    }
+  }
+  // Inside ceres::Jet too (its value and its derivatives).
+  const SlopeInterval a(Interval(1.0, 2.0), 0), b(Interval(-3.0, 0.5), 1);
+  const SlopeInterval p = a * b;
+  const Interval expected = boost::numeric::operator*(Interval(1.0, 2.0), Interval(-3.0, 0.5));
+  EXPECT_EQ(p.a.lower(), expected.lower());
+  EXPECT_EQ(p.a.upper(), expected.upper());
 }
 
 TEST(OutwardRounding, TrigonometryEnclosesLongDoubleValues) {

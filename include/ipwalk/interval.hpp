@@ -3,6 +3,7 @@
 // leg length.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <cmath>
@@ -31,12 +32,12 @@ struct OutwardRounding {
   /// at least one ulp away; the smallest subnormal covers x near 0. Cheaper
   /// than std::nextafter and as sound for bounding a round-to-nearest result.
   static double down(double x) {
-    const double r = x - (std::abs(x) * 0x1p-52 + std::numeric_limits<double>::denorm_min());
-    return std::isnan(r) ? x : r;
+    return x - (std::min(std::abs(x), std::numeric_limits<double>::max()) * 0x1p-52 +
+                std::numeric_limits<double>::denorm_min());
   }
   static double up(double x) {
-    const double r = x + (std::abs(x) * 0x1p-52 + std::numeric_limits<double>::denorm_min());
-    return std::isnan(r) ? x : r;
+    return x + (std::min(std::abs(x), std::numeric_limits<double>::max()) * 0x1p-52 +
+                std::numeric_limits<double>::denorm_min());
   }
   static double down(double x, int ulps) {
     for (int i = 0; i < ulps; ++i) x = down(x);
@@ -80,6 +81,27 @@ using Interval = boost::numeric::interval<
     double, boost::numeric::interval_lib::policies<
                 boost::numeric::interval_lib::save_state_nothing<OutwardRounding>,
                 boost::numeric::interval_lib::checking_base<double>>>;
+
+/// The product of two intervals: Boost.Interval's bounds to the bit, without
+/// its nine-way case analysis on the signs and its out-of-line call (a
+/// quarter of a verification's time went there). The least and the greatest
+/// of the four endpoint products in round-to-nearest, each pushed outward:
+/// OutwardRounding's down and up are monotone, so this is Boost's choice of
+/// products. Left to Boost: a NaN operand (empty) or product (0 * inf, where
+/// its case analysis picks the meaningful products; also -inf + inf in the
+/// test), and an operand [0, 0] (exactly [0, 0]). Found by argument-dependent
+/// lookup (ipwalk is an associated namespace of Interval, through its
+/// rounding policy) and preferred to Boost's template as a non-template,
+/// wherever intervals are multiplied: in ipwalk, in ceres::Jet, in Eigen.
+/// tests/test_interval.cpp compares the two bit for bit.
+inline Interval operator*(const Interval& x, const Interval& y) {
+  const double xl = x.lower(), xu = x.upper(), yl = y.lower(), yu = y.upper();
+  const double p0 = xl * yl, p1 = xl * yu, p2 = xu * yl, p3 = xu * yu;
+  const bool plain = !std::isnan(p0 + p1 + p2 + p3) && (xl != 0.0 || xu != 0.0) && (yl != 0.0 || yu != 0.0);
+  if (!plain) return boost::numeric::operator*(x, y);
+  return Interval(OutwardRounding::down(std::min(std::min(p0, p1), std::min(p2, p3))),
+                  OutwardRounding::up(std::max(std::max(p0, p1), std::max(p2, p3))));
+}
 
 }  // namespace ipwalk
 
