@@ -869,7 +869,7 @@ int main(int argc, char** argv) {
   design_cmd->add_option("--max-nodes", a.design.max_nodes, "most table nodes (default: the config's engine.max_nodes)")
       ->check(CLI::Range(4, 100000));
   design_cmd->add_flag("--steps-bound", a.design.steps_bound,
-                       "also prove the width bound of goal sets entered within each design's worst-case steps (2-25 s a target)");
+                       "also prove the width bound of goal sets entered within each design's worst-case steps (1-11 s a target)");
   design_cmd->add_flag("--certify-front", a.design.certify_front,
                        "also build and certify a table for every point of the width-steps front (slower)");
   design_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(kThreadRange);

@@ -33,7 +33,7 @@ struct DesignOptions {
   std::optional<BoundOptions> bound = BoundOptions{2e-3, 12, 1, 400000};
   /// Also prove, per certified controller, the width bound of goal sets
   /// entered within its certified worst-case steps (steps_width_lower_bound,
-  /// with `bound`'s options; 2-25 s a target).
+  /// with `bound`'s options; 1-11 s a target).
   bool steps_bound = false;
   int threads = 0;    ///< 0 = all cores; the result does not depend on it
   VerifyOptions verify;  ///< cells default to config.verify_cells
