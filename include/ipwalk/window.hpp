@@ -76,10 +76,6 @@ TargetThresholds<T> target_thresholds(const SpeedTarget<T>& t, const T& push_err
                            geometry);
 }
 
-/// For one geometry: the commanded push-offs that serve every target lie in
-/// [least, most]; eq. 4's margin at the fastest speed must be > 0. Targets
-/// must be non-empty; a next_lo below 0 counts as 0 (any speed that reaches
-/// mid-stance).
 /// Whether two speeds are the same (their swings then are): compared in
 /// double; other scalar types never count as the same.
 template <typename T>
@@ -91,6 +87,10 @@ bool same_value(const T& a, const T& b) {
   }
 }
 
+/// For one geometry: the commanded push-offs that serve every target lie in
+/// [least, most]; eq. 4's margin at the fastest speed must be > 0. Targets
+/// must be non-empty; a next_lo below 0 counts as 0 (any speed that reaches
+/// mid-stance).
 template <typename T>
 struct PushOffWindow {
   T least;
