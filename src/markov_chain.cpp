@@ -246,8 +246,14 @@ int bin_of(const std::vector<double>& edges, double x) {
   const int bins = static_cast<int>(edges.size()) - 1;
   if (x > edges.back()) return bins;
   if (!(x > edges.front())) return 0;
-  const auto it = std::upper_bound(edges.begin(), edges.end(), x);
-  return std::min(bins - 1, static_cast<int>(it - edges.begin()) - 1);
+  // The bin i with edges[i] <= x < edges[i + 1] (std::upper_bound's answer,
+  // less one): guessed from the even spacing the chain's edges have, then
+  // stepped to (any sorted edges give the same answer, only slower).
+  const double guess = (x - edges.front()) / (edges.back() - edges.front()) * bins;
+  int i = std::clamp(static_cast<int>(guess), 0, bins);
+  while (i > 0 && edges[static_cast<std::size_t>(i)] > x) --i;
+  while (i < bins && edges[static_cast<std::size_t>(i) + 1] <= x) ++i;
+  return std::min(bins - 1, i);
 }
 
 /// Probability mass of a box of errors (rounded down): the product of each
