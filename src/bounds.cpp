@@ -253,6 +253,7 @@ struct Box {
 /// refuted has the least objective of everything not refuted.
 std::optional<GoalBound> bound(const Config& config, double target, const BoundOptions& options,
                                const std::function<double(const Box&)>& least_objective) {
+  require_subnormals();
   const auto start = std::chrono::steady_clock::now();
   if (!(target >= 0.0 && target <= config.limits.speed_max)) {
     throw InputError("limits: target " + std::to_string(target) + " is outside [0, speed_max = " +
@@ -481,6 +482,7 @@ std::optional<GoalBound> radius_lower_bound(const Config& config, double target,
 
 std::optional<StepsBound> steps_width_lower_bound(const Config& config, double target, int steps,
                                                   const BoundOptions& options) {
+  require_subnormals();
   const auto start = std::chrono::steady_clock::now();
   if (steps < 1) throw InputError("limits: the step count must be at least 1, got " + std::to_string(steps));
   const std::optional<GoalBound> invariant = width_lower_bound(config, target, options);

@@ -6,6 +6,7 @@
 #include <bit>
 #include <cstdint>
 #include <optional>
+#include <string>
 #include <tuple>
 
 namespace ipwalk {
@@ -70,6 +71,22 @@ double lower_of(double a, double b) { return std::isnan(a) || std::isnan(b) ? -k
 double upper_of(double a, double b) { return std::isnan(a) || std::isnan(b) ? kInf : std::max(a, b); }
 
 }  // namespace
+
+void require_subnormals() {
+  // Volatile, so that the compiler cannot fold the products: the smallest
+  // normal number halved (a subnormal result, flushed under FTZ) and the
+  // smallest subnormal times one (a subnormal operand, read as 0 under DAZ).
+  volatile double smallest_normal = std::numeric_limits<double>::min(), half = 0.5;
+  volatile double smallest_subnormal = std::numeric_limits<double>::denorm_min(), one = 1.0;
+  const bool flushes_results = !(smallest_normal * half > 0.0);
+  const bool flushes_operands = !(smallest_subnormal * one > 0.0);
+  if (flushes_results || flushes_operands) {
+    throw FloatingPointEnvironmentError(
+        std::string("ipwalk: this thread flushes subnormal ") + (flushes_results ? "results" : "operands") +
+        " to zero (FTZ/DAZ, e.g. a process linked with -ffast-math or -Ofast): outward rounding would not be "
+        "sound, so nothing is certified; restore IEEE subnormals before calling ipwalk");
+  }
+}
 
 bool StepEnclosure::enclosed(FailureMode mode) const {
   const auto m = static_cast<std::size_t>(mode);

@@ -143,6 +143,7 @@ MarkovReport unknown(MarkovReport r, double speed_max, std::chrono::steady_clock
 }  // namespace
 
 MarkovReport markov(const Config& config, const ControllerTable& table, const MarkovOptions& options) {
+  require_subnormals();
   check(options);
   const auto start = std::chrono::steady_clock::now();
   const Deadline limit(options.time_limit, "markov");

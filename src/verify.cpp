@@ -180,6 +180,7 @@ Cells refine_edges(const Cells& cells, CellSpan span, double reach, int parts, c
 }  // namespace
 
 VerifyReport verify(const Config& config, const ControllerTable& table, double target, const VerifyOptions& options) {
+  require_subnormals();
   if (options.cells < 1 || options.cells > kMaxCells) {
     throw InputError("verify: --cells " + std::to_string(options.cells) + " must lie in [1, " + std::to_string(kMaxCells) + "]");
   }

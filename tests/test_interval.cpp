@@ -6,8 +6,13 @@
 #include <limits>
 #include <vector>
 #include <random>
+#include <string>
 
 #include <gtest/gtest.h>
+
+#if defined(__SSE2__)
+#include <xmmintrin.h>
+#endif
 
 namespace ipwalk {
 namespace {
@@ -82,6 +87,29 @@ TEST(OutwardRounding, ProductIsBoostsToTheBit) {
   const Interval expected = boost::numeric::operator*(Interval(1.0, 2.0), Interval(-3.0, 0.5));
   EXPECT_EQ(p.a.lower(), expected.lower());
   EXPECT_EQ(p.a.upper(), expected.upper());
+}
+
+// A thread that flushes subnormals to zero (FTZ or DAZ) gets no certificate:
+// the check names the cause; the normal environment passes.
+TEST(FloatingPointEnvironment, FlushingSubnormalsIsRefused) {
+  EXPECT_NO_THROW(require_subnormals());
+#if defined(__SSE2__)
+  const unsigned int saved = _mm_getcsr();
+  for (const unsigned int mode : {0x8000u /* FTZ */, 0x0040u /* DAZ */}) {
+    std::string message;
+    _mm_setcsr(saved | mode);
+    try {
+      require_subnormals();
+    } catch (const FloatingPointEnvironmentError& e) {
+      message = e.what();
+    }
+    _mm_setcsr(saved);
+    EXPECT_NE(message.find("flushes subnormal"), std::string::npos) << std::hex << mode << ": '" << message << "'";
+  }
+  EXPECT_NO_THROW(require_subnormals());
+#else
+  GTEST_SKIP() << "no SSE control register on this CPU";
+#endif
 }
 
 TEST(OutwardRounding, TrigonometryEnclosesLongDoubleValues) {

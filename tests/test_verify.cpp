@@ -7,6 +7,10 @@
 
 #include <gtest/gtest.h>
 
+#if defined(__SSE2__)
+#include <xmmintrin.h>
+#endif
+
 #include "fixtures.hpp"
 #include "ipwalk/detail/parallel.hpp"
 #include "ipwalk/nlp.hpp"
@@ -44,6 +48,28 @@ void expect_real_counterexample(const Config& c, const ControllerTable& table, c
 // Issue 7, item 1: in exact arithmetic this table commands p = 3.548,
 // phi = 0.1874 over the whole speed range, which falls (heel strike at
 // standstill). Finite spans far outside the range must not hide it.
+// verify refuses to run where subnormals are flushed to zero: no report
+// (certified or not) comes out of an unsound environment.
+TEST(Verify, RefusesToRunWhereSubnormalsAreFlushed) {
+#if defined(__SSE2__)
+  const Config c = conservative_config();
+  const ControllerTable table = constant_table(c, 6.0, 0.3);
+  const unsigned int saved = _mm_getcsr();
+  bool refused = false;
+  _mm_setcsr(saved | 0x8040u);  // FTZ and DAZ
+  try {
+    (void)verify(c, table, c.targets[0]);
+  } catch (const FloatingPointEnvironmentError&) {
+    refused = true;
+  }
+  _mm_setcsr(saved);
+  EXPECT_TRUE(refused);
+  EXPECT_NO_THROW((void)verify(c, table, c.targets[0]));
+#else
+  GTEST_SKIP() << "no SSE control register on this CPU";
+#endif
+}
+
 TEST(Verify, FarOutNodesDoNotHideAFall) {
   const Config c = paper_config();
   for (double far : {1e307, 1e250, 1e100}) {

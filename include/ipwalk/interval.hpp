@@ -9,6 +9,7 @@
 #include <cmath>
 #include <limits>
 #include <optional>
+#include <stdexcept>
 #include <vector>
 
 #include <Eigen/Core>
@@ -75,6 +76,19 @@ struct OutwardRounding {
   double cos_down(double x) { return std::fmax(-1.0, down(std::cos(x), kTranscendentalUlps)); }
   double cos_up(double x) { return std::fmin(1.0, up(std::cos(x), kTranscendentalUlps)); }
 };
+
+/// Every enclosure assumes IEEE arithmetic with subnormals. Throws
+/// FloatingPointEnvironmentError when this thread flushes subnormal results
+/// or operands to zero (FTZ, DAZ: set at start-up in a process linked with
+/// -ffast-math or -Ofast), where outward rounding near zero would not move
+/// outward and no enclosure would be a proof. The certifying entry points
+/// (verify, the proved bounds, the Markov chain) call it first; worker
+/// threads inherit the environment of the thread that starts them.
+class FloatingPointEnvironmentError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+void require_subnormals();
 
 /// The certified interval type of ipwalk.
 using Interval = boost::numeric::interval<
