@@ -39,7 +39,9 @@ Window plain(double speed_lo, double speed_hi, double next_lo, double next_hi) {
 
 class Prover {
  public:
-  Prover(const Config& config, const BoundOptions& options) : config_(config), options_(options) {}
+  /// Every proof goes through a Prover: the floating-point environment is
+  /// checked here, once per proof (require_subnormals).
+  Prover(const Config& config, const BoundOptions& options) : config_(config), options_(options) { require_subnormals(); }
 
   /// A command at step angle `angle` serves the window at every corner of D,
   /// in double precision: then no proof of the contrary is worth trying (this
@@ -53,7 +55,7 @@ class Prover {
         if (!(applied > 0.0 && applied < 0.25 * M_PI)) return false;
         const StepGeometry<double> g = step_geometry(applied, config_.walker.leg_length + sl * d.leg_length, config_.walker);
         const TargetThresholds<double> x =
-            target_thresholds(swings(w, g), std::max(0.0, w.landing.next_lo), w.landing.next_hi, d.push_off, 0.0, g);
+            target_thresholds(swings(w, g), least_next(w), w.landing.next_hi, d.push_off, 0.0, g);
         if (!(x.flight_early > 0.0)) return false;
         least = std::max({least, x.reach, x.stall});
         most = std::min({most, x.overshoot, x.strike, x.lift});
@@ -179,7 +181,7 @@ class Prover {
       if (!boost::numeric::overlap(mean_value, x.a)) return x.a;  // cannot happen for sound bounds
       return boost::numeric::intersect(mean_value, x.a);
     };
-    const Interval next_lo(std::max(0.0, w.landing.next_lo)), next_hi(w.landing.next_hi);
+    const Interval next_lo(least_next(w)), next_hi(w.landing.next_hi);
     const Interval push_error(config_.disturbance.push_off), no_margin(0.0);
     const Thresholds at_centre = target_thresholds(swings(w, c.centre), next_lo, next_hi, push_error, no_margin, c.centre);
     const TargetThresholds<AngleSlope> over = target_thresholds(
@@ -191,9 +193,13 @@ class Prover {
 
   /// The thresholds over a node's angles by the natural extension.
   Thresholds natural_thresholds(const Window& w, const Corner& c) const {
-    return target_thresholds(swings(w, c.natural), Interval(std::max(0.0, w.landing.next_lo)), Interval(w.landing.next_hi),
+    return target_thresholds(swings(w, c.natural), Interval(least_next(w)), Interval(w.landing.next_hi),
                              Interval(config_.disturbance.push_off), Interval(0.0), c.natural);
   }
+
+  /// The least next speed of a window's landing (below 0 counts as 0: any
+  /// speed that reaches mid-stance).
+  static double least_next(const Window& w) { return std::max(0.0, w.landing.next_lo); }
 
   /// The swings of a window's thresholds (the landing thresholds at its
   /// `landing` speeds, the failure modes at its `ends`), each distinct speed's once.
@@ -253,7 +259,6 @@ struct Box {
 /// refuted has the least objective of everything not refuted.
 std::optional<GoalBound> bound(const Config& config, double target, const BoundOptions& options,
                                const std::function<double(const Box&)>& least_objective) {
-  require_subnormals();
   const auto start = std::chrono::steady_clock::now();
   if (!(target >= 0.0 && target <= config.limits.speed_max)) {
     throw InputError("limits: target " + std::to_string(target) + " is outside [0, speed_max = " +
@@ -482,7 +487,6 @@ std::optional<GoalBound> radius_lower_bound(const Config& config, double target,
 
 std::optional<StepsBound> steps_width_lower_bound(const Config& config, double target, int steps,
                                                   const BoundOptions& options) {
-  require_subnormals();
   const auto start = std::chrono::steady_clock::now();
   if (steps < 1) throw InputError("limits: the step count must be at least 1, got " + std::to_string(steps));
   const std::optional<GoalBound> invariant = width_lower_bound(config, target, options);

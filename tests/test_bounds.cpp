@@ -2,13 +2,20 @@
 
 #include <algorithm>
 #include <chrono>
+#include <functional>
 #include <map>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
+#if defined(__SSE2__)
+#include <xmmintrin.h>
+#endif
+
 #include "fixtures.hpp"
 #include "ipwalk/design.hpp"
+#include "ipwalk/interval.hpp"
 #include "ipwalk/window.hpp"
 
 namespace ipwalk {
@@ -53,6 +60,33 @@ bool grid_holds(const Config& c, double a, double b, int push_offs, int angles) 
 
 // The acceptance check: below the proved bound an exhaustive search over a
 // control grid finds no invariant interval; a little above it, it does.
+// Every proof (the width, radius and K-step bounds and a single window)
+// refuses to run where subnormals are flushed to zero.
+TEST(Bounds, ProofsRefuseToRunWhereSubnormalsAreFlushed) {
+#if defined(__SSE2__)
+  const Config c = code_config();
+  const double t = c.targets[1];
+  const std::vector<std::function<void()>> proofs = {
+      [&] { (void)width_lower_bound(c, t); }, [&] { (void)radius_lower_bound(c, t); },
+      [&] { (void)steps_width_lower_bound(c, t, 2); }, [&] { (void)window_refuted(c, 1.0, 1.1, 1.0, 1.1); }};
+  const unsigned int saved = _mm_getcsr();
+  for (std::size_t k = 0; k < proofs.size(); ++k) {
+    bool refused = false;
+    _mm_setcsr(saved | 0x8040u);  // FTZ and DAZ
+    try {
+      proofs[k]();
+    } catch (const FloatingPointEnvironmentError&) {
+      refused = true;
+    }
+    _mm_setcsr(saved);
+    EXPECT_TRUE(refused) << "proof " << k;
+  }
+  EXPECT_NO_THROW((void)window_refuted(c, 1.0, 1.1, 1.0, 1.1));
+#else
+  GTEST_SKIP() << "no SSE control register on this CPU";
+#endif
+}
+
 TEST(Bounds, NoGridControllerHoldsAGoalNarrowerThanTheBound) {
   const Config c = code_config();
   const double target = c.targets[1];
