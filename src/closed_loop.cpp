@@ -14,8 +14,9 @@ using R = OutwardRounding;
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 /// Tables of at most this many pieces have them all prepared up front.
 constexpr std::size_t kEagerPieces = 4096;
-/// Windows of at most this many pieces take them one by one.
-constexpr std::size_t kFewPieces = 32;
+/// Windows of at most this many pieces take them one by one (their outlines
+/// are cheap; a box costs as much to prepare as a piece).
+constexpr std::size_t kFewPieces = 64;
 
 /// The index just past the run of table segments from cuts[i] that can be
 /// one piece: no wider than `width`, and with commands so nearly on one
@@ -93,6 +94,20 @@ CommandSegment box_of(const CommandSegment& a, const CommandSegment& b) {
   box.angle_error = spread_into(angle, hull(a.angle_error, b.angle_error));
   box.leg_length = hull(a.leg_length, b.leg_length);
   return box;
+}
+
+/// True when `quick` proves its steps fall-free with next speeds inside
+/// those `all` already holds: merging it changes no status and no bound.
+bool adds_nothing(const StepEnclosure& quick, const StepEnclosure& all) {
+  return !all.next_empty() && quick.fall_free() && quick.next_lo >= all.next_lo && quick.next_hi <= all.next_hi;
+}
+
+/// Adds the steps from true speeds `speed` under positions `position` of a
+/// piece to `all`: its outline where that adds nothing (most pieces of a
+/// window, once the first has bounded the next speeds), else its enclosure.
+void merge_steps(const SegmentEnclosure& piece, const Interval& speed, const Interval& position, StepEnclosure& all) {
+  if (adds_nothing(piece.outline(speed), all)) return;
+  all.merge(piece.enclose(speed, position));
 }
 
 }  // namespace
@@ -220,12 +235,13 @@ bool ClosedLoop::gather(std::size_t level, std::size_t index, double lo, double 
   if (level == 0) {
     const SegmentEnclosure* enclosure = prepared(p);
     if (!enclosure) return false;  // not prepared (time limit): unknown
-    all.merge(enclosure->enclose(speed));
+    merge_steps(*enclosure, speed, Interval(0.0, 1.0), all);
     return true;
   }
   const SegmentEnclosure* box = all.next_empty() ? nullptr : prepared(p);
   if (box) {
     // The box whole, where it adds nothing but proved fall-free steps.
+    if (adds_nothing(box->outline(speed), all)) return true;
     const StepEnclosure e = box->enclose(speed);
     if (e.fall_free() && (e.next_empty() || (e.next_lo >= all.next_lo && e.next_hi <= all.next_hi))) {
       all.merge(e);
@@ -260,7 +276,7 @@ CellEnclosure ClosedLoop::enclose_once(double lo, double hi) const {
     const Interval span = Interval(p.hi) - Interval(p.lo);
     const Interval from = (Interval(y0) - Interval(p.lo)) / span, to = (Interval(y1) - Interval(p.lo)) / span;
     const Interval position(std::clamp(from.lower(), 0.0, 1.0), std::clamp(to.upper(), 0.0, 1.0));
-    all.merge(enclosure->enclose(*speeds, position));
+    merge_steps(*enclosure, *speeds, position, all);
     return true;
   };
   // The ends first: they bound the next speeds the boxes between must stay within.

@@ -260,8 +260,9 @@ SegmentEnclosure::SegmentEnclosure(const CommandSegment& segment, const Walker& 
     whole.leg_length = s.leg_length;
     split(b, whole, depth, memo);
   }
-  // Kept as long as the enclosure: no spare capacity (a table of 10^5 nodes has as many).
   first_leaf_[6] = static_cast<std::uint32_t>(leaves_.size());
+  prepare_outline();
+  // Kept as long as the enclosure: no spare capacity (a table of 10^5 nodes has as many).
   leaves_.shrink_to_fit();
   corners_.shrink_to_fit();
 }
@@ -411,29 +412,111 @@ Interval SegmentEnclosure::value(int bound, double speed, const Leaf& leaf, cons
                   OutwardRounding::up(std::max(first.upper(), last.upper()) + sag));
 }
 
+Interval SegmentEnclosure::extreme(int bound, double w, const Interval& position, CornerCache* cache) const {
+  double lo = kInf, hi = -kInf;
+  bool any = false;
+  const auto b = static_cast<std::size_t>(bound);
+  for (std::size_t i = first_leaf_[b]; i < first_leaf_[b + 1]; ++i) {
+    const Leaf& leaf = leaves_[i];
+    if (w < leaf.speeds.lower() || w > leaf.speeds.upper()) continue;  // decided for other speeds
+    const Interval v = value(bound, w, leaf, position, cache);
+    lo = lower_of(lo, v.lower());
+    hi = upper_of(hi, v.upper());
+    any = true;
+  }
+  // No leaf for this speed (cannot happen inside `speeds`): nothing proved.
+  return any ? Interval(lo, hi) : Interval(-kInf, kInf);
+}
+
+void SegmentEnclosure::prepare_outline() {
+  // Each margin's least value over every true speed and position the segment
+  // will be asked about: the least over its leaves, each at its worst speed
+  // (monotone there) and over all positions.
+  for (FailureMode mode : kFailureModes) {
+    const int bound = bound_of(mode);
+    const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
+    double least = kInf;
+    for (std::size_t i = first_leaf_[static_cast<std::size_t>(bound)]; i < first_leaf_[static_cast<std::size_t>(bound) + 1]; ++i) {
+      const Leaf& leaf = leaves_[i];
+      const double w = spec.fast ? leaf.speeds.upper() : leaf.speeds.lower();
+      least = lower_of(least, value(bound, w, leaf, Interval(0.0, 1.0), nullptr).lower());
+    }
+    margin_floor_[static_cast<std::size_t>(mode)] = least;
+  }
+  if (!std::all_of(margin_floor_.begin(), margin_floor_.end(), [](double floor) { return floor > 0.0; })) return;
+  if (!(speeds_.upper() > speeds_.lower())) return;
+  // Every point of the box is fall-free, so w+ > 0 on all of it: the squared
+  // next speed is smooth there. Its second derivative in the true speed, over
+  // the whole box (nested Jets), bounds how far it leaves the chord between
+  // two anchors.
+  using Second = ceres::Jet<ceres::Jet<Interval, 1>, 1>;
+  const Second speed(ceres::Jet<Interval, 1>(speeds_, 0), 0);
+  const Second push{ceres::Jet<Interval, 1>(push_box_)}, angle{ceres::Jet<Interval, 1>(angle_box_)},
+      leg{ceres::Jet<Interval, 1>(segment_.leg_length)};
+  const Interval curve = quantities(speed, push, step_geometry(angle, leg, walker_))[kSquaredNext].v[0].v[0];
+  if (!finite(curve)) return;
+  bend_down_ = std::max(0.0, -curve.lower());
+  bend_up_ = std::max(0.0, curve.upper());
+  anchor_top_.resize(kAnchors + 1);
+  anchor_bottom_.resize(kAnchors + 1);
+  for (int k = 0; k <= kAnchors; ++k) {
+    const double w = anchor(k);
+    anchor_top_[static_cast<std::size_t>(k)] = extreme(kNextTop, w, Interval(0.0, 1.0), nullptr).upper();
+    anchor_bottom_[static_cast<std::size_t>(k)] = extreme(kNextBottom, w, Interval(0.0, 1.0), nullptr).lower();
+  }
+}
+
+double SegmentEnclosure::anchor(int k) const {
+  return k == kAnchors ? speeds_.upper() : speeds_.lower() + (speeds_.upper() - speeds_.lower()) * k / kAnchors;
+}
+
+Interval SegmentEnclosure::squared_next_between_anchors(double w) const {
+  // The anchors around w, and w's share t of the way between them.
+  const double share = (w - speeds_.lower()) / (speeds_.upper() - speeds_.lower()) * kAnchors;
+  int k = std::clamp(static_cast<int>(std::floor(std::isfinite(share) ? share : 0.0)), 0, kAnchors - 1);
+  // (The share is rounded: make sure a <= w <= b, as the chord's bound needs.)
+  while (k > 0 && w < anchor(k)) --k;
+  while (k < kAnchors - 1 && w > anchor(k + 1)) ++k;
+  const double a = anchor(k), b = anchor(k + 1);
+  const auto at = [](const std::vector<double>& v, int i) { return Interval(v[static_cast<std::size_t>(i)]); };
+  const Interval t = boost::numeric::intersect((Interval(w) - Interval(a)) / (Interval(b) - Interval(a)), Interval(0.0, 1.0));
+  const Interval one_less = Interval(1.0) - t;
+  // Every point's f(w) lies within bend / 2 (w - a)(b - w) of its chord, and
+  // the chord between the bounds at the anchors bounds every point's chord.
+  const Interval gap = (Interval(w) - Interval(a)) * (Interval(b) - Interval(w)) / Interval(2.0);
+  const Interval top = one_less * at(anchor_top_, k) + t * at(anchor_top_, k + 1) + Interval(bend_down_) * gap;
+  const Interval bottom = one_less * at(anchor_bottom_, k) + t * at(anchor_bottom_, k + 1) - Interval(bend_up_) * gap;
+  return Interval(bottom.lower(), top.upper());
+}
+
+StepEnclosure SegmentEnclosure::outline(const Interval& speed) const {
+  StepEnclosure out;
+  const bool inside = speed.lower() >= speeds_.lower() && speed.upper() <= speeds_.upper();
+  if (anchor_top_.empty() || !monotone_ || !inside) return out;  // proves nothing
+  out.margin_lo = margin_floor_;
+  out.margin_hi.fill(kInf);
+  // Rising with the true speed (w+ > 0 everywhere): the top at the fastest, the bottom at the slowest.
+  const double top = squared_next_between_anchors(speed.upper()).upper();
+  const double bottom = squared_next_between_anchors(speed.lower()).lower();
+  out.next_hi = std::isnan(top) ? kInf : OutwardRounding::up(std::sqrt(std::max(0.0, top)));
+  out.next_lo = std::isnan(bottom) ? 0.0 : std::max(0.0, OutwardRounding::down(std::sqrt(std::max(0.0, bottom))));
+  return out;
+}
+
 StepEnclosure SegmentEnclosure::enclose_monotone(const Interval& speed, const Interval& position) const {
   // Only clipped positions need geometries between the segment's ends.
   std::optional<CornerCache> cache;
   if (!constant_ && (position.lower() > 0.0 || position.upper() < 1.0)) cache.emplace();
+  CornerCache* const corners = cache ? &*cache : nullptr;
   const auto bounded = [&](int bound) {
     const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
-    const double w = spec.fast ? speed.upper() : speed.lower();
-    double lo = kInf, hi = -kInf;
-    bool any = false;
-    const auto b = static_cast<std::size_t>(bound);
-    for (std::size_t i = first_leaf_[b]; i < first_leaf_[b + 1]; ++i) {
-      const Leaf& leaf = leaves_[i];
-      if (w < leaf.speeds.lower() || w > leaf.speeds.upper()) continue;  // decided for other speeds
-      const Interval v = value(bound, w, leaf, position, cache ? &*cache : nullptr);
-      lo = lower_of(lo, v.lower());
-      hi = upper_of(hi, v.upper());
-      any = true;
-    }
-    // No leaf for this speed (cannot happen inside `speeds`): nothing proved.
-    return any ? Interval(lo, hi) : Interval(-kInf, kInf);
+    return extreme(bound, spec.fast ? speed.upper() : speed.lower(), position, corners);
   };
   StepEnclosure out;
-  for (FailureMode mode : kFailureModes) out.margin_lo[static_cast<std::size_t>(mode)] = bounded(bound_of(mode)).lower();
+  for (FailureMode mode : kFailureModes) {
+    const double floor = margin_floor_[static_cast<std::size_t>(mode)];
+    out.margin_lo[static_cast<std::size_t>(mode)] = floor > 0.0 ? floor : bounded(bound_of(mode)).lower();
+  }
   // Upper bounds only serve to recognise boxes that surely fall (the natural
   // extension suffices), and only where some mode is not excluded.
   constexpr auto fb = static_cast<std::size_t>(FailureMode::fall_back);

@@ -1,5 +1,6 @@
 #include "ipwalk/interval.hpp"
 
+#include <array>
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -197,6 +198,25 @@ TEST(EncloseStep, RandomPointsLieInsideEnclosures) {
   EXPECT_GT(certain, 1000);
 }
 
+/// A random command segment: starting push-off and angle uniform in
+/// `push` and `angle`, moving along it by up to +-half `push_change` and
+/// `angle_change` (not at all in 30 % of cases), with errors up to D's size.
+CommandSegment random_segment(std::mt19937_64& rng, std::array<double, 2> push, std::array<double, 2> angle,
+                              double push_change, double angle_change) {
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  CommandSegment seg;
+  const double p0 = push[0] + (push[1] - push[0]) * unit(rng), a0 = angle[0] + (angle[1] - angle[0]) * unit(rng);
+  const double dp = unit(rng) < 0.3 ? 0.0 : push_change * (unit(rng) - 0.5);
+  const double da = unit(rng) < 0.3 ? 0.0 : angle_change * (unit(rng) - 0.5);
+  seg.start = {Interval(p0), Interval(a0)};
+  seg.end = {Interval(p0 + dp), Interval(a0 + da)};
+  const double ep = 0.7 * unit(rng), ea = 0.03 * unit(rng), el = 0.05 * unit(rng);
+  seg.push_error = Interval(-ep, ep);
+  seg.angle_error = Interval(-ea, ea);
+  seg.leg_length = Interval(0.96 - el, 0.96 + el);
+  return seg;
+}
+
 // A command moving along a segment, asked about a part of it (what the
 // verifier does at a cell's window edges): every step of that part lies inside
 // the enclosure. Found unsound once (choices made at one end of the segment
@@ -248,21 +268,84 @@ TEST(SegmentEnclosure, PartsOfAMovingCommandAreEnclosed) {
   // Random segments: command changes from none to large, errors of D's size
   // or smaller, sub-ranges of positions and speeds.
   for (int i = 0; i < 4000; ++i) {
-    CommandSegment seg;
-    const double p0 = 12.0 * unit(rng), a0 = 0.03 + 0.5 * unit(rng);
-    const double dp = unit(rng) < 0.3 ? 0.0 : 4.0 * (unit(rng) - 0.5), da = unit(rng) < 0.3 ? 0.0 : 0.2 * (unit(rng) - 0.5);
-    seg.start = {Interval(p0), Interval(a0)};
-    seg.end = {Interval(p0 + dp), Interval(a0 + da)};
-    const double ep = 0.7 * unit(rng), ea = 0.03 * unit(rng), el = 0.05 * unit(rng);
-    seg.push_error = Interval(-ep, ep);
-    seg.angle_error = Interval(-ea, ea);
-    seg.leg_length = Interval(0.96 - el, 0.96 + el);
+    const CommandSegment seg = random_segment(rng, {0.0, 12.0}, {0.03, 0.53}, 4.0, 0.2);
     const double w0 = 2.4 * unit(rng), w1 = w0 + 0.3 * unit(rng);
     const double c0 = w0 + (w1 - w0) * unit(rng), c1 = c0 + (w1 - c0) * unit(rng) * 0.1;
     const double s0 = unit(rng), s1 = s0 + (1.0 - s0) * unit(rng);
     check(seg, Interval(w0, w1), Interval(c0, c1), unit(rng) < 0.5 ? Interval(0.0, 1.0) : Interval(s0, s1),
           static_cast<int>(5 * unit(rng)));
   }
+}
+
+// The outline (the verifier's quick test, used where it adds nothing to a
+// cell's enclosure) must hold every step from the speeds asked about, at any
+// position along the segment: margins from the floors proved over all of the
+// segment's speeds, next speeds between the chords of the anchors widened by
+// the curvature. Random segments, speed sub-ranges touching the anchors and
+// the ends, and points pushed to the corners of the box.
+TEST(SegmentEnclosure, OutlinesHoldEveryStep) {
+  std::mt19937_64 rng(2718);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  int proved = 0, checked_next = 0, close = 0;
+  for (int i = 0; i < 3000; ++i) {
+    const CommandSegment seg = random_segment(rng, {2.0, 10.0}, {0.1, 0.45}, 2.0, 0.1);
+    const double p0 = seg.start.push_off.lower(), dp = seg.end.push_off.lower() - p0;
+    const double a0 = seg.start.step_angle.lower(), da = seg.end.step_angle.lower() - a0;
+    const double w0 = 0.2 + 2.2 * unit(rng), w1 = w0 + 0.4 * unit(rng);
+    const SegmentEnclosure enclosure(seg, kRanger, Interval(w0, w1), static_cast<int>(5 * unit(rng)));
+    for (int c = 0; c < 4; ++c) {
+      // Sub-ranges of the speeds: at an end, around the middle anchor, anywhere.
+      const double u = unit(rng), v = 0.1 * unit(rng);
+      const double mid = 0.5 * (w0 + w1);
+      const double c0 = c == 0 ? w0 : c == 1 ? std::max(w0, mid - v * (w1 - w0)) : w0 + (w1 - w0) * u;
+      const double c1 = c == 0 ? w0 + (w1 - w0) * v : c == 1 ? mid : c == 2 ? w1 : std::min(w1, c0 + (w1 - w0) * v);
+      const Interval speed(c0, c1);
+      const StepEnclosure e = enclosure.outline(speed);
+      if (!e.fall_free()) continue;
+      ++proved;
+      const StepEnclosure exact = enclosure.enclose(speed);
+      ASSERT_TRUE(exact.fall_free()) << "segment " << i;
+      close += e.next_hi - exact.next_hi < 0.01 && exact.next_lo - e.next_lo < 0.01;
+      for (int k = 0; k < 100; ++k) {
+        const auto pick = [&](const Interval& x) {
+          const double r = unit(rng);
+          return r < 0.25 ? x.lower() : r > 0.75 ? x.upper() : x.lower() + (x.upper() - x.lower()) * unit(rng);
+        };
+        const double s = pick(Interval(0.0, 1.0)), w = pick(speed);
+        const double p = p0 + s * dp + pick(seg.push_error);
+        const double a = a0 + s * da + pick(seg.angle_error);
+        const Step<double> st = step(w, p, a, pick(seg.leg_length), kRanger);
+        for (std::size_t m = 0; m < kFailureModeCount; ++m)
+          ASSERT_GT(st.margins[m], e.margin_lo[m]) << "segment " << i << " mode " << m << " s " << s << " w " << w;
+        ASSERT_GE(st.speed_next, e.next_lo) << "segment " << i << " s " << s << " w " << w;
+        ASSERT_LE(st.speed_next, e.next_hi) << "segment " << i << " s " << s << " w " << w;
+        ++checked_next;
+      }
+    }
+  }
+  // Not vacuous: most segments are fall-free and get an outline, and it is
+  // within 0.01 rad/s of the enclosure in most of them (else the verifier
+  // would gain nothing from it).
+  EXPECT_GT(proved, 3000);
+  EXPECT_GT(checked_next, 300000);
+  EXPECT_GT(close, proved * 9 / 10);
+}
+
+// Outside the monotone domain or beyond the speeds prepared for, the outline
+// proves nothing: the caller then takes the enclosure.
+TEST(SegmentEnclosure, OutlinesProveNothingOutsideTheirSpeeds) {
+  CommandSegment seg;
+  seg.start = seg.end = {Interval(5.0), Interval(0.3)};
+  seg.push_error = Interval(-0.6, 0.6);
+  seg.angle_error = Interval(-0.026, 0.026);
+  seg.leg_length = Interval(0.912, 1.008);
+  const SegmentEnclosure enclosure(seg, kRanger, Interval(1.0, 1.3));
+  ASSERT_TRUE(enclosure.outline(Interval(1.1, 1.2)).fall_free());
+  EXPECT_FALSE(enclosure.outline(Interval(1.2, 1.31)).fall_free());
+  EXPECT_FALSE(enclosure.outline(Interval(0.99, 1.1)).fall_free());
+  CommandSegment steep = seg;
+  steep.start = steep.end = {Interval(5.0), Interval(0.8)};  // beyond 45 degrees: not monotone
+  EXPECT_FALSE(SegmentEnclosure(steep, kRanger, Interval(1.0, 1.3)).outline(Interval(1.1, 1.2)).fall_free());
 }
 
 /// The range of w_next over a dense grid of the box: a lower bound on the true range.

@@ -6,12 +6,16 @@
 // once per table into pieces (at every node; no wider than a share of dw; and
 // so that the commands change by at most a share of the actuation errors),
 // each prepared as a SegmentEnclosure; a cell uses the pieces its
-// measurements reach, clipped to them. Runs of neighbouring pieces are also
-// prepared as one box of commands (a binary tree over the pieces, no wider
-// than a measurement window): a cell takes such a box whole where it proves
-// the run fall-free within the next speeds already found, and looks at the
-// run's pieces only where it does not, so that a cell costs about the log of
-// the pieces its window holds, not their number.
+// measurements reach, clipped to them. A piece whose outline (margins proved
+// positive over all its speeds, next speeds from a chord between anchors:
+// SegmentEnclosure::outline) lies within the next speeds the cell already
+// holds adds nothing and is not evaluated further: most of a window's pieces
+// once its ends are in. Where a window holds many pieces, runs of
+// neighbouring pieces are also prepared as one box of commands (a binary tree
+// over the pieces, no wider than a measurement window): a cell takes such a
+// box whole where it proves the run fall-free within the next speeds already
+// found, and looks at the run's pieces only where it does not, so that a cell
+// costs about the log of the pieces its window holds, not their number.
 #pragma once
 
 #include <atomic>

@@ -228,6 +228,13 @@ class SegmentEnclosure {
   /// Every step from true speeds `speed` (lower >= 0) under the part s in
   /// `position` of the segment (a sub-interval of [0, 1]).
   StepEnclosure enclose(const Interval& speed, const Interval& position = Interval(0.0, 1.0)) const;
+  /// A quick enclosure of every step from true speeds `speed` under any
+  /// position, looser than enclose(): each margin's least value over all the
+  /// speeds the segment was prepared for, and the squared next speed between
+  /// the chords of its bounds at a few anchor speeds, widened by its
+  /// curvature in the speed. Only where every margin is proved positive over
+  /// the whole segment; elsewhere it proves nothing (fall_free() false).
+  StepEnclosure outline(const Interval& speed) const;
   const CommandSegment& segment() const { return segment_; }
 
   /// A part of the (true speed, angle error, leg length) box over which one
@@ -251,6 +258,11 @@ class SegmentEnclosure {
   Interval value(int bound, double speed, const Leaf& leaf, const Interval& position, CornerCache* cache) const;
   Interval value_at(int bound, double speed, const Leaf& leaf, double s, bool whole, CornerCache* cache) const;
   StepEnclosure enclose_monotone(const Interval& speed, const Interval& position) const;
+  /// One bound over every leaf that holds true speed w.
+  Interval extreme(int bound, double w, const Interval& position, CornerCache* cache) const;
+  void prepare_outline();
+  double anchor(int k) const;
+  Interval squared_next_between_anchors(double w) const;
   Control<Interval> command_at(const Interval& position) const;
 
   CommandSegment segment_;
@@ -264,6 +276,14 @@ class SegmentEnclosure {
   std::array<double, 5> bend_{};    ///< per quantity: the most |d^2/ds^2| over the box
   std::vector<Leaf> leaves_;                ///< bound b's are [first_leaf_[b], first_leaf_[b + 1])
   std::array<std::uint32_t, 7> first_leaf_{};
+  /// Per failure mode: a lower bound of its margin over all of `speeds` and
+  /// every position (used where positive; -inf before the leaves are built).
+  std::array<double, kFailureModeCount> margin_floor_{-StepEnclosure::kInf, -StepEnclosure::kInf, -StepEnclosure::kInf,
+                                                      -StepEnclosure::kInf};
+  static constexpr int kAnchors = 2;  ///< even intervals of `speeds` between the outline's anchors
+  /// The squared next speed's top and bottom at the anchors (empty: no outline).
+  std::vector<double> anchor_top_, anchor_bottom_;
+  double bend_down_ = 0.0, bend_up_ = 0.0;  ///< most -d^2/dw^2 and d^2/dw^2 of the squared next speed over the box
   std::vector<StepGeometry<Interval>> corners_;  ///< the leaves' corner geometries, each once
 };
 
