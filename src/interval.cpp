@@ -455,49 +455,44 @@ void SegmentEnclosure::prepare_outline() {
       leg{ceres::Jet<Interval, 1>(segment_.leg_length)};
   const Interval curve = quantities(speed, push, step_geometry(angle, leg, walker_))[kSquaredNext].v[0].v[0];
   if (!finite(curve)) return;
-  bend_down_ = std::max(0.0, -curve.lower());
-  bend_up_ = std::max(0.0, curve.upper());
-  anchor_top_.resize(kAnchors + 1);
-  anchor_bottom_.resize(kAnchors + 1);
-  for (int k = 0; k <= kAnchors; ++k) {
-    const double w = anchor(k);
-    anchor_top_[static_cast<std::size_t>(k)] = extreme(kNextTop, w, Interval(0.0, 1.0), nullptr).upper();
-    anchor_bottom_[static_cast<std::size_t>(k)] = extreme(kNextBottom, w, Interval(0.0, 1.0), nullptr).lower();
+  // Halved once here, rounded up: the chord's bound takes bend / 2.
+  half_bend_down_ = OutwardRounding::up(0.5 * std::max(0.0, -curve.lower()));
+  half_bend_up_ = OutwardRounding::up(0.5 * std::max(0.0, curve.upper()));
+  for (std::size_t k = 0; k < anchor_speed_.size(); ++k) {
+    const double w = k + 1 == anchor_speed_.size()
+                         ? speeds_.upper()
+                         : speeds_.lower() + (speeds_.upper() - speeds_.lower()) * static_cast<double>(k) / kAnchors;
+    anchor_speed_[k] = w;
+    anchor_top_[k] = extreme(kNextTop, w, Interval(0.0, 1.0), nullptr).upper();
+    anchor_bottom_[k] = extreme(kNextBottom, w, Interval(0.0, 1.0), nullptr).lower();
   }
+  outlined_ = true;
 }
 
-double SegmentEnclosure::anchor(int k) const {
-  return k == kAnchors ? speeds_.upper() : speeds_.lower() + (speeds_.upper() - speeds_.lower()) * k / kAnchors;
-}
-
-Interval SegmentEnclosure::squared_next_between_anchors(double w) const {
-  // The anchors around w, and w's share t of the way between them.
-  const double share = (w - speeds_.lower()) / (speeds_.upper() - speeds_.lower()) * kAnchors;
-  int k = std::clamp(static_cast<int>(std::floor(std::isfinite(share) ? share : 0.0)), 0, kAnchors - 1);
-  // (The share is rounded: make sure a <= w <= b, as the chord's bound needs.)
-  while (k > 0 && w < anchor(k)) --k;
-  while (k < kAnchors - 1 && w > anchor(k + 1)) ++k;
-  const double a = anchor(k), b = anchor(k + 1);
-  const auto at = [](const std::vector<double>& v, int i) { return Interval(v[static_cast<std::size_t>(i)]); };
-  const Interval t = boost::numeric::intersect((Interval(w) - Interval(a)) / (Interval(b) - Interval(a)), Interval(0.0, 1.0));
-  const Interval one_less = Interval(1.0) - t;
+double SegmentEnclosure::chord_bound(double w, const std::array<double, kAnchors + 1>& values, double half_bend,
+                                     bool above) const {
+  // The anchors a <= w <= b around w (w is inside the prepared speeds).
+  std::size_t k = 0;
+  while (k + 2 < anchor_speed_.size() && w > anchor_speed_[k + 1]) ++k;
+  const Interval a(anchor_speed_[k]), b(anchor_speed_[k + 1]), at(w);
+  const Interval from_a = at - a;
+  const Interval share = boost::numeric::intersect(from_a / (b - a), Interval(0.0, 1.0));
   // Every point's f(w) lies within bend / 2 (w - a)(b - w) of its chord, and
   // the chord between the bounds at the anchors bounds every point's chord.
-  const Interval gap = (Interval(w) - Interval(a)) * (Interval(b) - Interval(w)) / Interval(2.0);
-  const Interval top = one_less * at(anchor_top_, k) + t * at(anchor_top_, k + 1) + Interval(bend_down_) * gap;
-  const Interval bottom = one_less * at(anchor_bottom_, k) + t * at(anchor_bottom_, k + 1) - Interval(bend_up_) * gap;
-  return Interval(bottom.lower(), top.upper());
+  const Interval chord = Interval(values[k]) + share * (Interval(values[k + 1]) - Interval(values[k]));
+  const Interval bulge = Interval(half_bend) * from_a * (b - at);
+  return above ? (chord + bulge).upper() : (chord - bulge).lower();
 }
 
 StepEnclosure SegmentEnclosure::outline(const Interval& speed) const {
   StepEnclosure out;
   const bool inside = speed.lower() >= speeds_.lower() && speed.upper() <= speeds_.upper();
-  if (anchor_top_.empty() || !monotone_ || !inside) return out;  // proves nothing
+  if (!outlined_ || !monotone_ || !inside) return out;  // proves nothing
   out.margin_lo = margin_floor_;
   out.margin_hi.fill(kInf);
   // Rising with the true speed (w+ > 0 everywhere): the top at the fastest, the bottom at the slowest.
-  const double top = squared_next_between_anchors(speed.upper()).upper();
-  const double bottom = squared_next_between_anchors(speed.lower()).lower();
+  const double top = chord_bound(speed.upper(), anchor_top_, half_bend_down_, true);
+  const double bottom = chord_bound(speed.lower(), anchor_bottom_, half_bend_up_, false);
   out.next_hi = std::isnan(top) ? kInf : OutwardRounding::up(std::sqrt(std::max(0.0, top)));
   out.next_lo = std::isnan(bottom) ? 0.0 : std::max(0.0, OutwardRounding::down(std::sqrt(std::max(0.0, bottom))));
   return out;

@@ -251,6 +251,7 @@ class SegmentEnclosure {
   };
 
  private:
+  static constexpr int kAnchors = 2;  ///< even intervals of `speeds` between the outline's anchors
   struct Memo;  ///< geometries and slopes shared by the bounds while preparing
   void decide(int bound, Leaf& leaf, Memo& memo);
   void split(int bound, Leaf leaf, int depth, Memo& memo);
@@ -261,8 +262,10 @@ class SegmentEnclosure {
   /// One bound over every leaf that holds true speed w.
   Interval extreme(int bound, double w, const Interval& position, CornerCache* cache) const;
   void prepare_outline();
-  double anchor(int k) const;
-  Interval squared_next_between_anchors(double w) const;
+  /// The chord through `values` (bounds at the anchors) at true speed w,
+  /// pushed `half_bend` (w - a)(b - w) outward: above every point's squared
+  /// next speed (`above`) or below it.
+  double chord_bound(double w, const std::array<double, kAnchors + 1>& values, double half_bend, bool above) const;
   Control<Interval> command_at(const Interval& position) const;
 
   CommandSegment segment_;
@@ -280,10 +283,11 @@ class SegmentEnclosure {
   /// every position (used where positive; -inf before the leaves are built).
   std::array<double, kFailureModeCount> margin_floor_{-StepEnclosure::kInf, -StepEnclosure::kInf, -StepEnclosure::kInf,
                                                       -StepEnclosure::kInf};
-  static constexpr int kAnchors = 2;  ///< even intervals of `speeds` between the outline's anchors
-  /// The squared next speed's top and bottom at the anchors (empty: no outline).
-  std::vector<double> anchor_top_, anchor_bottom_;
-  double bend_down_ = 0.0, bend_up_ = 0.0;  ///< most -d^2/dw^2 and d^2/dw^2 of the squared next speed over the box
+  bool outlined_ = false;            ///< the outline below is prepared (every margin floor positive)
+  /// The anchor speeds, and the squared next speed's top and bottom at them.
+  std::array<double, kAnchors + 1> anchor_speed_{}, anchor_top_{}, anchor_bottom_{};
+  /// Half the most -d^2/dw^2 and d^2/dw^2 of the squared next speed over the box, rounded up.
+  double half_bend_down_ = 0.0, half_bend_up_ = 0.0;
   std::vector<StepGeometry<Interval>> corners_;  ///< the leaves' corner geometries, each once
 };
 
