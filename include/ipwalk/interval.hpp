@@ -96,14 +96,21 @@ using Interval = boost::numeric::interval<
                 boost::numeric::interval_lib::save_state_nothing<OutwardRounding>,
                 boost::numeric::interval_lib::checking_base<double>>>;
 
+namespace detail {
+/// The product where an operand is [0, 0], empty or the endpoint products
+/// hold a NaN: out of line, so that the common case stays small.
+Interval special_product(const Interval& x, const Interval& y);
+}  // namespace detail
+
 /// The product of two intervals: Boost.Interval's bounds to the bit, without
 /// its nine-way case analysis on the signs and its out-of-line call (a
 /// quarter of a verification's time went there). The least and the greatest
 /// of the four endpoint products in round-to-nearest, each pushed outward:
 /// OutwardRounding's down and up are monotone, so this is Boost's choice of
-/// products. Left to Boost: a NaN operand (empty) or product (0 * inf, where
-/// its case analysis picks the meaningful products; also -inf + inf in the
-/// test), and an operand [0, 0] (exactly [0, 0]). Found by argument-dependent
+/// products. An operand [0, 0] with a non-empty other gives exactly [0, 0],
+/// as Boost does. Left to Boost: a NaN operand (empty) or product (0 * inf,
+/// where its case analysis picks the meaningful products; also -inf + inf in
+/// the test). Found by argument-dependent
 /// lookup (ipwalk is an associated namespace of Interval, through its
 /// rounding policy) and preferred to Boost's template as a non-template,
 /// wherever intervals are multiplied: in ipwalk, in ceres::Jet, in Eigen.
@@ -112,7 +119,7 @@ inline Interval operator*(const Interval& x, const Interval& y) {
   const double xl = x.lower(), xu = x.upper(), yl = y.lower(), yu = y.upper();
   const double p0 = xl * yl, p1 = xl * yu, p2 = xu * yl, p3 = xu * yu;
   const bool plain = !std::isnan(p0 + p1 + p2 + p3) && (xl != 0.0 || xu != 0.0) && (yl != 0.0 || yu != 0.0);
-  if (!plain) return boost::numeric::operator*(x, y);
+  if (!plain) return detail::special_product(x, y);
   return Interval(OutwardRounding::down(std::min(std::min(p0, p1), std::min(p2, p3))),
                   OutwardRounding::up(std::max(std::max(p0, p1), std::max(p2, p3))));
 }
