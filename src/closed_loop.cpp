@@ -14,8 +14,9 @@ using R = OutwardRounding;
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 /// Tables of at most this many pieces have them all prepared up front.
 constexpr std::size_t kEagerPieces = 4096;
-/// Windows of at most this many pieces take them one by one (their outlines
-/// are cheap; a box costs as much to prepare as a piece).
+/// Windows of at most this many pieces take them one by one; so do tree
+/// nodes of at most this many before their box is prepared, through their
+/// outlines (cheap; a box costs as much to prepare as a piece).
 constexpr std::size_t kFewPieces = 64;
 
 /// The index just past the run of table segments from cuts[i] that can be
@@ -96,18 +97,21 @@ CommandSegment box_of(const CommandSegment& a, const CommandSegment& b) {
   return box;
 }
 
-/// True when `quick` proves its steps fall-free with next speeds inside
-/// those `all` already holds: merging it changes no status and no bound.
-bool adds_nothing(const StepEnclosure& quick, const StepEnclosure& all) {
-  return !all.next_empty() && quick.fall_free() && quick.next_lo >= all.next_lo && quick.next_hi <= all.next_hi;
+/// Merges `quick` into `all` where it proves its steps fall-free with next
+/// speeds inside those `all` already holds (true), which changes no bound on
+/// the next speeds and no status (its margins are positive, their tops
+/// unbounded); else leaves `all` as it is (false).
+bool merged_if_inside(const StepEnclosure& quick, StepEnclosure& all) {
+  if (all.next_empty() || !quick.fall_free() || quick.next_lo < all.next_lo || quick.next_hi > all.next_hi) return false;
+  all.merge(quick);
+  return true;
 }
 
 /// Adds the steps from true speeds `speed` under positions `position` of a
 /// piece to `all`: its outline where that adds nothing (most pieces of a
 /// window, once the first has bounded the next speeds), else its enclosure.
 void merge_steps(const SegmentEnclosure& piece, const Interval& speed, const Interval& position, StepEnclosure& all) {
-  if (adds_nothing(piece.outline(speed), all)) return;
-  all.merge(piece.enclose(speed, position));
+  if (!merged_if_inside(piece.outline(speed), all)) all.merge(piece.enclose(speed, position));
 }
 
 }  // namespace
@@ -238,19 +242,39 @@ bool ClosedLoop::gather(std::size_t level, std::size_t index, double lo, double 
     merge_steps(*enclosure, speed, Interval(0.0, 1.0), all);
     return true;
   }
-  const SegmentEnclosure* box = all.next_empty() ? nullptr : prepared(p);
+  if (all.next_empty()) return gather_below(level, index, lo, hi, all);
+  // The outlines of a few pieces cost less than preparing their box: where
+  // each adds nothing, neither would the box.
+  if ((std::size_t{1} << level) <= kFewPieces && outlines_inside(level, index, lo, hi, all)) return true;
+  const SegmentEnclosure* box = prepared(p);
   if (box) {
     // The box whole, where it adds nothing but proved fall-free steps.
-    if (adds_nothing(box->outline(speed), all)) return true;
+    if (merged_if_inside(box->outline(speed), all)) return true;
     const StepEnclosure e = box->enclose(speed);
     if (e.fall_free() && (e.next_empty() || (e.next_lo >= all.next_lo && e.next_hi <= all.next_hi))) {
       all.merge(e);
       return true;
     }
   }
+  return gather_below(level, index, lo, hi, all);
+}
+
+bool ClosedLoop::gather_below(std::size_t level, std::size_t index, double lo, double hi, StepEnclosure& all) const {
   const std::vector<Piece>& below = levels_[level - 1];
   for (std::size_t c = 2 * index; c < std::min(2 * index + 2, below.size()); ++c) {
     if (!gather(level - 1, c, lo, hi, all)) return false;
+  }
+  return true;
+}
+
+bool ClosedLoop::outlines_inside(std::size_t level, std::size_t index, double lo, double hi, StepEnclosure& all) const {
+  const std::vector<Piece>& pieces = levels_.front();
+  const std::size_t end = std::min((index + 1) << level, pieces.size());
+  for (std::size_t i = index << level; i < end; ++i) {
+    const std::optional<Interval> speeds = true_speeds(lo, hi, pieces[i].lo, pieces[i].hi);
+    if (!speeds) continue;
+    const SegmentEnclosure* enclosure = prepared(pieces[i]);
+    if (!enclosure || !merged_if_inside(enclosure->outline(*speeds), all)) return false;
   }
   return true;
 }

@@ -440,7 +440,9 @@ Interval SegmentEnclosure::extreme(int bound, double w, const Interval& position
 void SegmentEnclosure::prepare_outline() {
   // Each margin's least value over every true speed and position the segment
   // will be asked about: the least over its leaves, each at its worst speed
-  // (monotone there) and over all positions.
+  // (monotone there) and over all positions. Only over speeds >= 0: w- is
+  // even in the speed, so below 0 the margins no longer rise with it.
+  if (!(speeds_.lower() >= 0.0)) return;
   for (FailureMode mode : kFailureModes) {
     const int bound = bound_of(mode);
     const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
@@ -495,7 +497,7 @@ double SegmentEnclosure::chord_bound(double w, const std::array<double, kAnchors
 
 StepEnclosure SegmentEnclosure::outline(const Interval& speed) const {
   StepEnclosure out;
-  const bool inside = speed.lower() >= speeds_.lower() && speed.upper() <= speeds_.upper();
+  const bool inside = speed.lower() >= speeds_.lower() && speed.upper() <= speeds_.upper() && speed.lower() >= 0.0;
   if (!outlined_ || !monotone_ || !inside) return out;  // proves nothing
   out.margin_lo = margin_floor_;
   out.margin_hi.fill(kInf);

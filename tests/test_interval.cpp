@@ -348,6 +348,27 @@ TEST(SegmentEnclosure, OutlinesProveNothingOutsideTheirSpeeds) {
   EXPECT_FALSE(SegmentEnclosure(steep, kRanger, Interval(1.0, 1.3)).outline(Interval(1.1, 1.2)).fall_free());
 }
 
+// Found by the adversarial review of the outlines: prepared for speeds that
+// reach below 0, the floors were taken at the lowest speed, where the margins
+// are not least (w- is even in the speed), and the standstill step of this
+// segment, which fails in heel strike, was proved fall-free.
+TEST(SegmentEnclosure, SpeedsBelowZeroGiveNoFloorsAndNoOutline) {
+  CommandSegment s;
+  s.start = s.end = {Interval(7.0), Interval(0.3)};
+  s.push_error = Interval(0.0);
+  s.angle_error = Interval(0.0);
+  s.leg_length = Interval(0.96);
+  const Walker walker{};
+  ASSERT_FALSE(first_failure(step(0.0, 7.0, 0.3, 0.96, walker)) == std::nullopt);
+  const SegmentEnclosure e(s, walker, Interval(-1.0, 0.1));
+  EXPECT_FALSE(e.enclose(Interval(0.0, 0.1)).fall_free());
+  EXPECT_FALSE(e.outline(Interval(0.0, 0.1)).fall_free());
+  // From 0 up the same segment gets both, and they hold the failing step out.
+  const SegmentEnclosure from_zero(s, walker, Interval(0.0, 0.1));
+  EXPECT_FALSE(from_zero.enclose(Interval(0.0, 0.1)).fall_free());
+  EXPECT_FALSE(from_zero.outline(Interval(0.0, 0.1)).fall_free());
+}
+
 /// The range of w_next over a dense grid of the box: a lower bound on the true range.
 std::array<double, 2> sampled_range(const StepBox& box, int n = 9) {
   std::array<double, 2> r = {std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()};

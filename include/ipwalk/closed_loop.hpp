@@ -86,6 +86,11 @@ class ClosedLoop {
   /// Adds the steps from true speeds [lo, hi] under node `index` of level
   /// `level` (wholly inside the cell's window) to `all`; false: unknown.
   bool gather(std::size_t level, std::size_t index, double lo, double hi, StepEnclosure& all) const;
+  /// gather() of the node's two children.
+  bool gather_below(std::size_t level, std::size_t index, double lo, double hi, StepEnclosure& all) const;
+  /// True where the outline of every piece under the node adds nothing to
+  /// `all` (merged); false at the first that may (the ones before it merged).
+  bool outlines_inside(std::size_t level, std::size_t index, double lo, double hi, StepEnclosure& all) const;
   CellEnclosure enclose_once(double lo, double hi) const;
   CellEnclosure enclose_bisecting(double lo, double hi, int depth_left) const;
 

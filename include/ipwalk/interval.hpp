@@ -287,7 +287,8 @@ class SegmentEnclosure {
   std::vector<Leaf> leaves_;                ///< bound b's are [first_leaf_[b], first_leaf_[b + 1])
   std::array<std::uint32_t, 7> first_leaf_{};
   /// Per failure mode: a lower bound of its margin over all of `speeds` and
-  /// every position (used where positive; -inf before the leaves are built).
+  /// every position (used where positive; -inf before the leaves are built,
+  /// and where `speeds` reaches below 0).
   std::array<double, kFailureModeCount> margin_floor_{-StepEnclosure::kInf, -StepEnclosure::kInf, -StepEnclosure::kInf,
                                                       -StepEnclosure::kInf};
   bool outlined_ = false;            ///< the outline below is prepared (every margin floor positive)
