@@ -133,11 +133,13 @@ ClosedLoop::ClosedLoop(const Config& config, const ControllerTable& table, const
   // parallel (cells asking for the same piece at once would wait for each
   // other). More, and boxes, are prepared when first asked for (many never
   // are); boxes wider than a cell's window (2 dw and the cell) are never used.
-  if (levels_.front().size() <= kEagerPieces) {
+  if (eager()) {
     detail::parallel_for(levels_.front().size(), options.threads, [&](std::size_t k) { prepared(levels_.front()[k]); });
   }
   build_runs(3.0 * d.speed);
 }
+
+bool ClosedLoop::eager() const { return levels_.front().size() <= kEagerPieces; }
 
 const SegmentEnclosure* ClosedLoop::prepared(const Piece& p) const {
   if (!p.lazy) return nullptr;
@@ -148,7 +150,9 @@ const SegmentEnclosure* ClosedLoop::prepared(const Piece& p) const {
     const double smax = config_.limits.speed_max;
     // Every true speed a measurement in [lo, hi] can come from.
     const Interval speeds(std::max(0.0, R::down(p.lo - d.speed)), std::min(smax, R::up(p.hi + d.speed)));
-    p.lazy->enclosure.emplace(p.command, config_.walker, speeds);
+    // Outlines where every piece is prepared anyway (they save enclosures of
+    // the pieces); a larger table's cells mostly take boxes whole.
+    p.lazy->enclosure.emplace(p.command, config_.walker, speeds, 4, eager());
   });
   return p.lazy->enclosure ? &*p.lazy->enclosure : nullptr;
 }
@@ -243,9 +247,11 @@ bool ClosedLoop::gather(std::size_t level, std::size_t index, double lo, double 
     return true;
   }
   if (all.next_empty()) return gather_below(level, index, lo, hi, all);
-  // The outlines of a few pieces cost less than preparing their box: where
-  // each adds nothing, neither would the box.
-  if ((std::size_t{1} << level) <= kFewPieces && outlines_inside(level, index, lo, hi, all)) return true;
+  // The outlines of a few pieces cost less than preparing their box, where
+  // the pieces are prepared anyway (a table of at most kEagerPieces; larger
+  // ones prepare only the pieces a cell cannot do without): where each adds
+  // nothing, neither would the box.
+  if (eager() && (std::size_t{1} << level) <= kFewPieces && outlines_inside(level, index, lo, hi, all)) return true;
   const SegmentEnclosure* box = prepared(p);
   if (box) {
     // The box whole, where it adds nothing but proved fall-free steps.

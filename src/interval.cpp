@@ -225,7 +225,7 @@ struct SegmentEnclosure::Memo {
 };
 
 SegmentEnclosure::SegmentEnclosure(const CommandSegment& segment, const Walker& walker, const Interval& speeds,
-                                   int depth)
+                                   int depth, bool outlined)
     : segment_(segment), walker_(walker), speeds_(speeds) {
   using boost::numeric::hull;
   const CommandSegment& s = segment_;
@@ -270,7 +270,8 @@ SegmentEnclosure::SegmentEnclosure(const CommandSegment& segment, const Walker& 
     split(b, whole, depth, memo);
   }
   first_leaf_[6] = static_cast<std::uint32_t>(leaves_.size());
-  prepare_outline();
+  prepare_floors();
+  if (outlined) prepare_outline();
   // Kept as long as the enclosure: no spare capacity (a table of 10^5 nodes has as many).
   leaves_.shrink_to_fit();
   corners_.shrink_to_fit();
@@ -437,7 +438,7 @@ Interval SegmentEnclosure::extreme(int bound, double w, const Interval& position
   return any ? Interval(lo, hi) : Interval(-kInf, kInf);
 }
 
-void SegmentEnclosure::prepare_outline() {
+void SegmentEnclosure::prepare_floors() {
   // Each margin's least value over every true speed and position the segment
   // will be asked about: the least over its leaves, each at its worst speed
   // (monotone there) and over all positions. Only over speeds >= 0: w- is
@@ -454,6 +455,9 @@ void SegmentEnclosure::prepare_outline() {
     }
     margin_floor_[static_cast<std::size_t>(mode)] = least;
   }
+}
+
+void SegmentEnclosure::prepare_outline() {
   if (!std::all_of(margin_floor_.begin(), margin_floor_.end(), [](double floor) { return floor > 0.0; })) return;
   if (!(speeds_.upper() > speeds_.lower())) return;
   // Every point of the box is fall-free, so w+ > 0 on all of it: the squared

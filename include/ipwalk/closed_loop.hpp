@@ -80,6 +80,9 @@ class ClosedLoop {
   /// True speeds of the cell [lo, hi] that a measurement in [y0, y1] can
   /// come from (none: the measurements are out of the cell's reach).
   std::optional<Interval> true_speeds(double lo, double hi, double y0, double y1) const;
+  /// Every piece is prepared up front (a table of a few thousand): then the
+  /// pieces also carry outlines, and cells try them before boxes.
+  bool eager() const;
   /// The piece's enclosure (built on first use), or null: unknown.
   const SegmentEnclosure* prepared(const Piece& piece) const;
   void build_runs(double widest);

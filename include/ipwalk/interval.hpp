@@ -231,7 +231,10 @@ class SegmentEnclosure {
  public:
   /// `speeds`: every true speed enclose() will be asked about. `depth`: how
   /// often a box may be halved for one bound where a sign stays undecided.
-  SegmentEnclosure(const CommandSegment& segment, const Walker& walker, const Interval& speeds, int depth = 4);
+  /// `outlined`: prepare outline() too (a few more evaluations; without it
+  /// outline() proves nothing).
+  SegmentEnclosure(const CommandSegment& segment, const Walker& walker, const Interval& speeds, int depth = 4,
+                   bool outlined = true);
   /// Every step from true speeds `speed` (lower >= 0) under the part s in
   /// `position` of the segment (a sub-interval of [0, 1]).
   StepEnclosure enclose(const Interval& speed, const Interval& position = Interval(0.0, 1.0)) const;
@@ -268,6 +271,7 @@ class SegmentEnclosure {
   StepEnclosure enclose_monotone(const Interval& speed, const Interval& position) const;
   /// One bound over every leaf that holds true speed w.
   Interval extreme(int bound, double w, const Interval& position, CornerCache* cache) const;
+  void prepare_floors();
   void prepare_outline();
   /// The chord through `values` (bounds at the anchors) at true speed w,
   /// pushed `half_bend` (w - a)(b - w) outward: above every point's squared
