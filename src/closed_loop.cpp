@@ -150,8 +150,8 @@ const SegmentEnclosure* ClosedLoop::prepared(const Piece& p) const {
     const double smax = config_.limits.speed_max;
     // Every true speed a measurement in [lo, hi] can come from.
     const Interval speeds(std::max(0.0, R::down(p.lo - d.speed)), std::min(smax, R::up(p.hi + d.speed)));
-    // Outlines where every piece is prepared anyway (they save enclosures of
-    // the pieces); a larger table's cells mostly take boxes whole.
+    // Floors and outlines where every piece is prepared anyway (they save
+    // enclosures of the pieces); a larger table's cells mostly take boxes whole.
     p.lazy->enclosure.emplace(p.command, config_.walker, speeds, 4, eager());
   });
   return p.lazy->enclosure ? &*p.lazy->enclosure : nullptr;

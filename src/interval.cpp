@@ -225,7 +225,7 @@ struct SegmentEnclosure::Memo {
 };
 
 SegmentEnclosure::SegmentEnclosure(const CommandSegment& segment, const Walker& walker, const Interval& speeds,
-                                   int depth, bool outlined)
+                                   int depth, bool reused)
     : segment_(segment), walker_(walker), speeds_(speeds) {
   using boost::numeric::hull;
   const CommandSegment& s = segment_;
@@ -270,8 +270,12 @@ SegmentEnclosure::SegmentEnclosure(const CommandSegment& segment, const Walker& 
     split(b, whole, depth, memo);
   }
   first_leaf_[6] = static_cast<std::uint32_t>(leaves_.size());
-  prepare_floors();
-  if (outlined) prepare_outline();
+  // Worth it for a segment asked about many times (the verifier's pieces),
+  // not for one enclosure.
+  if (reused) {
+    prepare_floors();
+    prepare_outline();
+  }
   // Kept as long as the enclosure: no spare capacity (a table of 10^5 nodes has as many).
   leaves_.shrink_to_fit();
   corners_.shrink_to_fit();
@@ -564,7 +568,7 @@ StepEnclosure enclose_step(const StepBox& box, const Walker& walker) {
   s.push_error = box.push_off;
   s.angle_error = box.step_angle;
   s.leg_length = box.leg_length;
-  return SegmentEnclosure(s, walker, box.speed).enclose(box.speed);
+  return SegmentEnclosure(s, walker, box.speed, 4, false).enclose(box.speed);
 }
 
 }  // namespace ipwalk

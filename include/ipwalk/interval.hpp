@@ -231,10 +231,12 @@ class SegmentEnclosure {
  public:
   /// `speeds`: every true speed enclose() will be asked about. `depth`: how
   /// often a box may be halved for one bound where a sign stays undecided.
-  /// `outlined`: prepare outline() too (a few more evaluations; without it
-  /// outline() proves nothing).
+  /// `reused`: the segment will be asked about many times: prepare each
+  /// margin's floor (a lower bound over all of `speeds`, then taken instead
+  /// of evaluating the margin) and outline(); without, outline() proves
+  /// nothing (one enclosure costs less so).
   SegmentEnclosure(const CommandSegment& segment, const Walker& walker, const Interval& speeds, int depth = 4,
-                   bool outlined = true);
+                   bool reused = true);
   /// Every step from true speeds `speed` (lower >= 0) under the part s in
   /// `position` of the segment (a sub-interval of [0, 1]).
   StepEnclosure enclose(const Interval& speed, const Interval& position = Interval(0.0, 1.0)) const;
