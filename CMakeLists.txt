@@ -64,7 +64,9 @@ add_library(ipwalk_core
 # The verifier's enclosures are products of intervals inside ceres::Jet: GCC inlines them there at
 # its -O3 limits, not at -O2's (BM_VerifyTable 20.5 -> 19 ms); elsewhere (the proved bounds) -O3's
 # inlining made the hot loops slower, so only these two translation units.
-set_source_files_properties(src/interval.cpp src/closed_loop.cpp PROPERTIES COMPILE_OPTIONS --param=max-inline-insns-single=200)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set_source_files_properties(src/interval.cpp src/closed_loop.cpp PROPERTIES COMPILE_OPTIONS --param=max-inline-insns-single=200)
+endif()
 # The simulator's vector path (8 runs in the lanes of two AVX2 registers): the one translation
 # unit built with -mavx2, entered only after a run-time CPU check.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
