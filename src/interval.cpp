@@ -72,15 +72,6 @@ double upper_of(double a, double b) { return std::isnan(a) || std::isnan(b) ? kI
 
 }  // namespace
 
-Interval detail::special_product(const Interval& x, const Interval& y) {
-  // [0, 0] times a non-empty interval (an unbounded one too) is exactly
-  // [+0, +0] in Boost's case analysis: the common case of a Jet's zero
-  // derivatives, kept off Boost's nine-way analysis.
-  const bool x_zero = x.lower() == 0.0 && x.upper() == 0.0, y_zero = y.lower() == 0.0 && y.upper() == 0.0;
-  if ((x_zero && y.lower() <= y.upper()) || (y_zero && x.lower() <= x.upper())) return Interval(0.0, 0.0);
-  return boost::numeric::operator*(x, y);
-}
-
 void require_subnormals() {
   // Volatile, so that the compiler cannot fold the products: the smallest
   // normal number halved (a subnormal result, flushed under FTZ) and the

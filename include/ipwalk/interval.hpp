@@ -98,8 +98,15 @@ using Interval = boost::numeric::interval<
 
 namespace detail {
 /// The product where an operand is [0, 0], empty or the endpoint products
-/// hold a NaN: out of line, so that the common case stays small.
-Interval special_product(const Interval& x, const Interval& y);
+/// hold a NaN: never inlined, so that the common case stays small. [0, 0]
+/// times a non-empty interval (an unbounded one too) is exactly [+0, +0] in
+/// Boost's case analysis: the common case of a Jet's zero derivatives, kept
+/// off Boost's nine-way analysis.
+[[gnu::noinline]] inline Interval special_product(const Interval& x, const Interval& y) {
+  const bool x_zero = x.lower() == 0.0 && x.upper() == 0.0, y_zero = y.lower() == 0.0 && y.upper() == 0.0;
+  if ((x_zero && y.lower() <= y.upper()) || (y_zero && x.lower() <= x.upper())) return Interval(0.0, 0.0);
+  return boost::numeric::operator*(x, y);
+}
 }  // namespace detail
 
 /// The product of two intervals: Boost.Interval's bounds to the bit, without
