@@ -102,7 +102,9 @@ CommandSegment box_of(const CommandSegment& a, const CommandSegment& b) {
 /// the next speeds and no status (its margins are positive, their tops
 /// unbounded); else leaves `all` as it is (false).
 bool merged_if_inside(const StepEnclosure& quick, StepEnclosure& all) {
-  if (all.next_empty() || !quick.fall_free() || quick.next_lo < all.next_lo || quick.next_hi > all.next_hi) return false;
+  // (Written so that a NaN bound is never inside.)
+  const bool inside = quick.next_empty() || (quick.next_lo >= all.next_lo && quick.next_hi <= all.next_hi);
+  if (all.next_empty() || !quick.fall_free() || !inside) return false;
   all.merge(quick);
   return true;
 }
@@ -254,13 +256,9 @@ bool ClosedLoop::gather(std::size_t level, std::size_t index, double lo, double 
   if (eager() && (std::size_t{1} << level) <= kFewPieces && outlines_inside(level, index, lo, hi, all)) return true;
   const SegmentEnclosure* box = prepared(p);
   if (box) {
-    // The box whole, where it adds nothing but proved fall-free steps.
-    if (merged_if_inside(box->outline(speed), all)) return true;
-    const StepEnclosure e = box->enclose(speed);
-    if (e.fall_free() && (e.next_empty() || (e.next_lo >= all.next_lo && e.next_hi <= all.next_hi))) {
-      all.merge(e);
-      return true;
-    }
+    // The box whole, where it adds nothing but proved fall-free steps: its
+    // outline, else its enclosure.
+    if (merged_if_inside(box->outline(speed), all) || merged_if_inside(box->enclose(speed), all)) return true;
   }
   return gather_below(level, index, lo, hi, all);
 }

@@ -145,6 +145,8 @@ struct BoundSpec {
   bool minimise;
   bool fast;       ///< at the high end of the true speeds
   int push_error;  ///< -1, 0, +1
+  /// The end of `speeds` the bound is attained at.
+  double speed_at(const Interval& speeds) const { return fast ? speeds.upper() : speeds.lower(); }
 };
 constexpr int kNextBottom = 0, kNextTop = 1;
 constexpr std::array<BoundSpec, 6> kBounds = {{
@@ -344,7 +346,7 @@ void SegmentEnclosure::split(int bound, Leaf leaf, int depth, Memo& memo) {
   bool tight = !(worst >= 0);
   if (!tight && spec.quantity == kSquaredNext) tight = total <= 5e-4;
   if (!tight && spec.quantity != kSquaredNext) {
-    tight = value(bound, spec.fast ? leaf.speeds.upper() : leaf.speeds.lower(), leaf, Interval(0.0, 1.0), nullptr).lower() >
+    tight = value(bound, spec.speed_at(leaf.speeds), leaf, Interval(0.0, 1.0), nullptr).lower() >
             0.0;
   }
   if (tight) {
@@ -445,8 +447,7 @@ void SegmentEnclosure::prepare_floors() {
     double least = kInf;
     for (std::size_t i = first_leaf_[static_cast<std::size_t>(bound)]; i < first_leaf_[static_cast<std::size_t>(bound) + 1]; ++i) {
       const Leaf& leaf = leaves_[i];
-      const double w = spec.fast ? leaf.speeds.upper() : leaf.speeds.lower();
-      least = lower_of(least, value(bound, w, leaf, Interval(0.0, 1.0), nullptr).lower());
+      least = lower_of(least, value(bound, spec.speed_at(leaf.speeds), leaf, Interval(0.0, 1.0), nullptr).lower());
     }
     margin_floor_[static_cast<std::size_t>(mode)] = least;
   }
@@ -515,7 +516,7 @@ StepEnclosure SegmentEnclosure::enclose_monotone(const Interval& speed, const In
   CornerCache* const corners = cache ? &*cache : nullptr;
   const auto bounded = [&](int bound) {
     const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
-    return extreme(bound, spec.fast ? speed.upper() : speed.lower(), position, corners);
+    return extreme(bound, spec.speed_at(speed), position, corners);
   };
   StepEnclosure out;
   for (FailureMode mode : kFailureModes) {
