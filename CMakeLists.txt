@@ -62,8 +62,9 @@ add_library(ipwalk_core
   src/robustness.cpp
 )
 # The verifier's enclosures are products of intervals inside ceres::Jet: GCC inlines them there at
-# its -O3 limits, not at -O2's (BM_VerifyTable 20.5 -> 19 ms); elsewhere (the proved bounds) -O3's
-# inlining made the hot loops slower, so only these two translation units.
+# its -O3 limit for functions declared inline, not at -O2's. (Forcing the product inline everywhere
+# took BM_VerifyTable from 20.5 to 19.2 ms but slowed the proved bounds by 8 %, so only these two
+# translation units; with this parameter, 20.4 ms was measured in the VM's one fast moment.)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   set_source_files_properties(src/interval.cpp src/closed_loop.cpp PROPERTIES COMPILE_OPTIONS --param=max-inline-insns-single=200)
 endif()
