@@ -96,24 +96,22 @@ class Prover {
       // At or below dphi the applied angle can be 0 or less: with the
       // push-off error at its top (> 0, or a push-off of 0) eq. 5's margin is <= 0.
       if (corners.angle.upper() <= d.step_angle) continue;
-      // First the natural extension (cheap), then the mean-value form where
-      // that leaves the node open.
-      bool decided = false;
-      for (const bool mean_value : {false, true}) {
-        double least = 0.0, most = config_.limits.push_off_max;
-        bool fails = false;
-        for (const std::optional<Corner>& c : corners.corner) {
-          if (!c) continue;  // outside (0, 45 deg) the thresholds turn around: this corner says nothing
-          const Thresholds t = mean_value ? thresholds(w, *c, corners.angle) : natural_thresholds(w, *c);
-          fails = fails || t.flight_early.upper() <= 0.0;  // eq. 4 fails for every angle of the interval
-          least = std::max({least, t.reach.lower(), t.stall.lower()});
-          most = std::min({most, t.overshoot.upper(), t.strike.upper(), t.lift.upper()});
-        }
-        // NaN thresholds prove nothing.
-        decided = fails || (least > most && !std::isnan(least) && !std::isnan(most));
-        if (decided) break;
+      // The mean-value form, intersected with the natural extension its Jets
+      // carry. (The natural extension on its own was tried first until
+      // 2026-12-18: it decided 3-7 % of the nodes, each of which this decides
+      // too, in 7.4 M nodes of both configs' designs and 3-step limits, at
+      // about a quarter of the cost of every node.)
+      double least = 0.0, most = config_.limits.push_off_max;
+      bool fails = false;
+      for (const std::optional<Corner>& c : corners.corner) {
+        if (!c) continue;  // outside (0, 45 deg) the thresholds turn around: this corner says nothing
+        const Thresholds t = thresholds(w, *c, corners.angle);
+        fails = fails || t.flight_early.upper() <= 0.0;  // eq. 4 fails for every angle of the interval
+        least = std::max({least, t.reach.lower(), t.stall.lower()});
+        most = std::min({most, t.overshoot.upper(), t.strike.upper(), t.lift.upper()});
       }
-      if (decided) continue;
+      // NaN thresholds prove nothing.
+      if (fails || (least > most && !std::isnan(least) && !std::isnan(most))) continue;
       if (depth <= 0) {
         hint_ = boost::numeric::median(corners.angle);
         return false;
@@ -161,7 +159,6 @@ class Prover {
   struct Corner {
     StepGeometry<AngleSlope> over;
     StepGeometry<Interval> centre;
-    StepGeometry<Interval> natural;
   };
   /// A node of the step-angle tree with its four corners, shared by every
   /// window the search tries.
@@ -172,7 +169,7 @@ class Prover {
 
   /// The thresholds of a window over a node's angles: the mean-value form
   /// (the centre's value plus the slope times the offset), intersected with
-  /// the natural extension.
+  /// the natural extension (the value part of the Jets).
   Thresholds thresholds(const Window& w, const Corner& c, const Interval& angle) const {
     const Interval offset = angle - Interval(boost::numeric::median(angle));
     const auto tight = [&](const Interval& centre, const AngleSlope& x) {
@@ -189,12 +186,6 @@ class Prover {
     return Thresholds{tight(at_centre.reach, over.reach),         tight(at_centre.stall, over.stall),
                       tight(at_centre.overshoot, over.overshoot), tight(at_centre.strike, over.strike),
                       tight(at_centre.lift, over.lift),           tight(at_centre.flight_early, over.flight_early)};
-  }
-
-  /// The thresholds over a node's angles by the natural extension.
-  Thresholds natural_thresholds(const Window& w, const Corner& c) const {
-    return target_thresholds(swings(w, c.natural), Interval(least_next(w)), Interval(w.landing.next_hi),
-                             Interval(config_.disturbance.push_off), Interval(0.0), c.natural);
   }
 
   /// The least next speed of a window's landing (below 0 counts as 0: any
@@ -232,8 +223,7 @@ class Prover {
           if (applied.lower() > 0.0 && applied.upper() < quarter_pi) {
             c.corner[static_cast<std::size_t>(k)] =
                 Corner{step_geometry(AngleSlope(applied, 0), AngleSlope(leg), config_.walker),
-                       step_geometry(centre + Interval(sa * d.step_angle), leg, config_.walker),
-                       step_geometry(applied, leg, config_.walker)};
+                       step_geometry(centre + Interval(sa * d.step_angle), leg, config_.walker)};
           }
           ++k;
         }

@@ -72,22 +72,30 @@ int Synthesis::feasible_angle(std::size_t piece, const LevelSets& levels, int hi
 
 bool Synthesis::pieces_feasible(double lo, double hi, const LevelSets& levels, std::vector<int>& hints) const {
   const double dw = model_.config().disturbance.speed;
+  int found = -1;  // the angle the last piece checked took
   for (std::size_t j = 0; j < pieces_.size(); ++j) {
     if (!(pieces_[j].hi + dw > lo && pieces_[j].lo - dw < hi)) continue;
-    const int k = feasible_angle(j, levels, hints[j]);
+    // A piece not checked before starts from its lower neighbour's angle,
+    // or the last one found: neighbouring pieces are usually served by
+    // neighbouring angles, and the middle of the grid is rarely one of them.
+    const int start = hints[j] >= 0                ? hints[j]
+                      : j > 0 && hints[j - 1] >= 0 ? hints[j - 1]
+                      : found >= 0                 ? found
+                                                   : model_.angles() / 2;
+    const int k = feasible_angle(j, levels, start);
     if (k < 0) return false;
-    hints[j] = k;
+    hints[j] = found = k;
   }
   return true;
 }
 
 bool Synthesis::goal_invariant() const {
-  std::vector<int> hints(pieces_.size(), model_.angles() / 2);
+  std::vector<int> hints(pieces_.size(), -1);
   return goal_invariant(hints);
 }
 
 bool Synthesis::goal_invariant(std::vector<int>& hints) const {
-  hints.resize(pieces_.size(), model_.angles() / 2);
+  hints.resize(pieces_.size(), -1);
   return pieces_feasible(goal_[0], goal_[1], LevelSets{{goal_}, false}, hints);
 }
 
@@ -133,7 +141,7 @@ std::optional<double> Synthesis::grow_up(const LevelSets& levels, std::vector<in
 
 LevelSets Synthesis::levels() const {
   LevelSets levels{{goal_}, false};
-  std::vector<int> hints(pieces_.size(), model_.angles() / 2);
+  std::vector<int> hints(pieces_.size(), -1);
   if (!pieces_feasible(goal_[0], goal_[1], levels, hints)) return levels;
   const double smax = model_.config().limits.speed_max;
   for (int n = 1; n <= options_.max_steps; ++n) {

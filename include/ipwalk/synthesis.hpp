@@ -61,7 +61,8 @@ class Synthesis {
 
   /// True when some command per measured piece keeps every goal speed in the goal.
   bool goal_invariant() const;
-  /// The same, with `hints` (one grid angle per piece, updated) to start each piece's search from.
+  /// The same, with `hints` (one grid angle per piece, -1 for none yet; updated) to start each
+  /// piece's search from.
   bool goal_invariant(std::vector<int>& hints) const;
   /// The level sets grown outward from the goal (incomplete where a ring
   /// cannot be grown, or beyond options.max_steps).
