@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <span>
+#include <utility>
 
 namespace ipwalk {
 
@@ -21,16 +23,49 @@ Synthesis::Synthesis(const WindowModel& model, Range goal, const SynthesisOption
   for (int j = 0; j < n; ++j) pieces_.push_back({smax * j / n, j + 1 == n ? smax : smax * (j + 1) / n});
 }
 
+/// A piece's targets already decided in this search, with the angle that
+/// serves them (-1: none does); most recent last.
+struct Synthesis::Search {
+  struct Decided {
+    std::vector<SpeedTarget<double>> targets;
+    int angle;
+  };
+  explicit Search(std::vector<int> hints_in, std::size_t pieces)
+      : hints(std::move(hints_in)), decided(pieces) { hints.resize(pieces, -1); }
+  std::vector<int> hints;                     ///< per piece: the angle to start from (-1: none yet)
+  std::vector<std::vector<Decided>> decided;  ///< per piece
+  std::vector<SpeedTarget<double>> targets;   ///< scratch: the targets being checked
+  std::vector<double> cuts;                   ///< scratch for targets_into
+};
+
+namespace {
+
+bool same_targets(std::span<const SpeedTarget<double>> a, std::span<const SpeedTarget<double>> b) {
+  return std::equal(a.begin(), a.end(), b.begin(), b.end(), [](const SpeedTarget<double>& x, const SpeedTarget<double>& y) {
+    return x.speed_lo == y.speed_lo && x.speed_hi == y.speed_hi && x.next_lo == y.next_lo && x.next_hi == y.next_hi;
+  });
+}
+
+}  // namespace
+
 std::vector<SpeedTarget<double>> Synthesis::targets(const DesignPiece& measured, const LevelSets& levels) const {
+  std::vector<SpeedTarget<double>> out;
+  std::vector<double> cuts;
+  targets_into(measured, levels, out, cuts);
+  return out;
+}
+
+void Synthesis::targets_into(const DesignPiece& measured, const LevelSets& levels,
+                             std::vector<SpeedTarget<double>>& out, std::vector<double>& cuts) const {
   const Config& c = model_.config();
   const double dw = c.disturbance.speed, smax = c.limits.speed_max;
   const double lo = std::max(0.0, measured.lo - dw), hi = std::min(smax, measured.hi + dw);
-  std::vector<double> cuts = {lo, hi};
+  cuts.assign({lo, hi});
   for (const Range& s : levels.sets)
     for (double edge : s)
       if (edge > lo && edge < hi) cuts.push_back(edge);
   std::sort(cuts.begin(), cuts.end());
-  std::vector<SpeedTarget<double>> out;
+  out.clear();
   for (std::size_t i = 0; i + 1 < cuts.size(); ++i) {
     const double mid = 0.5 * (cuts[i] + cuts[i + 1]);
     const auto level = std::find_if(levels.sets.begin(), levels.sets.end(),
@@ -51,27 +86,36 @@ std::vector<SpeedTarget<double>> Synthesis::targets(const DesignPiece& measured,
       out.push_back(t);
     }
   }
-  return out;
 }
 
-int Synthesis::feasible_angle(std::size_t piece, const LevelSets& levels, int hint) const {
-  const std::vector<SpeedTarget<double>> t = targets(piece, levels);
+int Synthesis::feasible_angle(std::size_t piece, const LevelSets& levels, int hint, Search& search) const {
+  std::vector<SpeedTarget<double>>& t = search.targets;
+  targets_into(pieces_[piece], levels, t, search.cuts);
+  // Bisecting a level's edge checks most pieces with the targets they had
+  // before: their answer is known (the angle found then serves them still).
+  std::vector<Search::Decided>& decided = search.decided[piece];
+  for (auto it = decided.rbegin(); it != decided.rend(); ++it) {
+    if (same_targets(it->targets, t)) return it->angle;
+  }
   const int n = model_.angles();
   const double slack = model_.margins().push_off;
   hint = std::clamp(hint, 0, n - 1);
+  int angle = -1;
   // Outward from the hint: neighbouring pieces are usually served by
   // neighbouring angles.
-  for (int step = 0; step < 2 * n; ++step) {
+  for (int step = 0; step < 2 * n && angle < 0; ++step) {
     const int k = hint + ((step % 2 == 0) ? step / 2 : -(step + 1) / 2);
     if (k < 0 || k >= n) continue;
     const PushOffRange r = model_.push_off_range(k, t);
-    if (!r.empty() && r.slack() >= slack) return k;
+    if (!r.empty() && r.slack() >= slack) angle = k;
   }
-  return -1;
+  decided.push_back({t, angle});
+  return angle;
 }
 
-bool Synthesis::pieces_feasible(double lo, double hi, const LevelSets& levels, std::vector<int>& hints) const {
+bool Synthesis::pieces_feasible(double lo, double hi, const LevelSets& levels, Search& search) const {
   const double dw = model_.config().disturbance.speed;
+  std::vector<int>& hints = search.hints;
   int found = -1;  // the angle the last piece checked took
   for (std::size_t j = 0; j < pieces_.size(); ++j) {
     if (!(pieces_[j].hi + dw > lo && pieces_[j].lo - dw < hi)) continue;
@@ -82,7 +126,7 @@ bool Synthesis::pieces_feasible(double lo, double hi, const LevelSets& levels, s
                       : j > 0 && hints[j - 1] >= 0 ? hints[j - 1]
                       : found >= 0                 ? found
                                                    : model_.angles() / 2;
-    const int k = feasible_angle(j, levels, start);
+    const int k = feasible_angle(j, levels, start, search);
     if (k < 0) return false;
     hints[j] = found = k;
   }
@@ -90,23 +134,25 @@ bool Synthesis::pieces_feasible(double lo, double hi, const LevelSets& levels, s
 }
 
 bool Synthesis::goal_invariant() const {
-  std::vector<int> hints(pieces_.size(), -1);
+  std::vector<int> hints;
   return goal_invariant(hints);
 }
 
 bool Synthesis::goal_invariant(std::vector<int>& hints) const {
-  hints.resize(pieces_.size(), -1);
-  return pieces_feasible(goal_[0], goal_[1], LevelSets{{goal_}, false}, hints);
+  Search search(std::move(hints), pieces_.size());
+  const bool invariant = pieces_feasible(goal_[0], goal_[1], LevelSets{{goal_}, false}, search);
+  hints = std::move(search.hints);
+  return invariant;
 }
 
-std::optional<double> Synthesis::grow_down(const LevelSets& levels, std::vector<int>& hints) const {
+std::optional<double> Synthesis::grow_down(const LevelSets& levels, Search& search) const {
   const double edge = levels.sets.back()[0], top = levels.sets.back()[1];
   if (edge <= 0.0) return 0.0;
   LevelSets trial = levels;
   trial.sets.push_back({0.0, top});
   const auto feasible = [&](double x) {
     trial.sets.back()[0] = x;
-    return pieces_feasible(x, edge, trial, hints);
+    return pieces_feasible(x, edge, trial, search);
   };
   if (feasible(0.0)) return 0.0;
   double fails = 0.0, holds = edge - options_.tolerance;
@@ -118,7 +164,7 @@ std::optional<double> Synthesis::grow_down(const LevelSets& levels, std::vector<
   return holds;
 }
 
-std::optional<double> Synthesis::grow_up(const LevelSets& levels, std::vector<int>& hints) const {
+std::optional<double> Synthesis::grow_up(const LevelSets& levels, Search& search) const {
   const double smax = model_.config().limits.speed_max;
   const double bottom = levels.sets.back()[0], edge = levels.sets.back()[1];
   const Range previous = levels.sets.size() >= 2 ? levels.sets[levels.sets.size() - 2] : levels.sets.back();
@@ -127,7 +173,7 @@ std::optional<double> Synthesis::grow_up(const LevelSets& levels, std::vector<in
   LevelSets trial = levels;
   const auto feasible = [&](double x) {
     trial.sets.back() = {bottom, x};
-    return pieces_feasible(previous[1], x, trial, hints);
+    return pieces_feasible(previous[1], x, trial, search);
   };
   if (feasible(smax)) return smax;
   double holds = edge + options_.tolerance, fails = smax;
@@ -141,14 +187,14 @@ std::optional<double> Synthesis::grow_up(const LevelSets& levels, std::vector<in
 
 LevelSets Synthesis::levels() const {
   LevelSets levels{{goal_}, false};
-  std::vector<int> hints(pieces_.size(), -1);
-  if (!pieces_feasible(goal_[0], goal_[1], levels, hints)) return levels;
+  Search search({}, pieces_.size());
+  if (!pieces_feasible(goal_[0], goal_[1], levels, search)) return levels;
   const double smax = model_.config().limits.speed_max;
   for (int n = 1; n <= options_.max_steps; ++n) {
-    const std::optional<double> lo = grow_down(levels, hints);
+    const std::optional<double> lo = grow_down(levels, search);
     if (!lo) return levels;
     levels.sets.push_back({*lo, levels.sets.back()[1]});
-    const std::optional<double> hi = grow_up(levels, hints);
+    const std::optional<double> hi = grow_up(levels, search);
     if (!hi) {
       levels.sets.pop_back();
       return levels;

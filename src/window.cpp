@@ -29,7 +29,13 @@ std::array<StepGeometry<double>, 4> WindowModel::corners_at(double step_angle) c
 
 PushOffRange WindowModel::push_off_range(int k, std::span<const SpeedTarget<double>> targets) const {
   PushOffRange r{0.0, config_.limits.push_off_max};
-  for (const StepGeometry<double>& g : angles_[static_cast<std::size_t>(k)].corners) {
+  // The window is the same in any order of the corners; this one empties it
+  // soonest where it is empty: the top push-off is mostly that of the short
+  // leg at the smaller angle (corner 0), the least mostly that of the long
+  // leg at the larger (corner 3).
+  const std::array<StepGeometry<double>, 4>& corners = angles_[static_cast<std::size_t>(k)].corners;
+  for (const std::size_t c : {0u, 3u, 1u, 2u}) {
+    const StepGeometry<double>& g = corners[c];
     const PushOffWindow<double> w = push_off_window(targets, config_.disturbance.push_off, margins_.heel_strike, g);
     if (!(w.flight_early > 0.0)) return PushOffRange{};
     r.lo = std::max(r.lo, w.least);

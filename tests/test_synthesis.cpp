@@ -62,5 +62,27 @@ TEST(Synthesis, PieceTargetsFollowTheLevels) {
   EXPECT_DOUBLE_EQ(t[2].speed_hi, 0.5 + dw);
 }
 
+// The search remembers what each piece's targets were shown to need and
+// starts from its neighbours' angles: checked here against a plain scan of
+// every grid angle, every piece of the grown levels is served by some angle.
+TEST(Synthesis, EveryPieceOfTheGrownLevelsIsServed) {
+  const Config c = testing::paper_config();
+  const WindowModel model(c, 64);
+  for (const Range goal : {Range{0.5, 1.05}, Range{1.1, 1.49}, Range{1.53, 1.92}}) {
+    const Synthesis s(model, goal);
+    const LevelSets levels = s.levels();
+    ASSERT_TRUE(levels.complete) << goal[0] << " " << goal[1];
+    for (std::size_t j = 0; j < s.pieces().size(); ++j) {
+      const auto t = s.targets(j, levels);
+      bool served = false;
+      for (int k = 0; k < model.angles() && !served; ++k) {
+        const PushOffRange r = model.push_off_range(k, t);
+        served = !r.empty() && r.slack() >= model.margins().push_off;
+      }
+      EXPECT_TRUE(served) << "goal [" << goal[0] << ", " << goal[1] << "], piece " << j;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace ipwalk

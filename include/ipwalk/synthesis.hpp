@@ -76,11 +76,16 @@ class Synthesis {
   std::vector<SpeedTarget<double>> targets(const DesignPiece& measured, const LevelSets& levels) const;
 
  private:
+  /// What one search over level sets keeps between its checks (synthesis.cpp).
+  struct Search;
   /// Index of a grid angle at which piece j is feasible, trying `hint` first; -1 if none.
-  int feasible_angle(std::size_t piece, const LevelSets& levels, int hint) const;
-  bool pieces_feasible(double lo, double hi, const LevelSets& levels, std::vector<int>& hints) const;
-  std::optional<double> grow_down(const LevelSets& levels, std::vector<int>& hints) const;
-  std::optional<double> grow_up(const LevelSets& levels, std::vector<int>& hints) const;
+  int feasible_angle(std::size_t piece, const LevelSets& levels, int hint, Search& search) const;
+  bool pieces_feasible(double lo, double hi, const LevelSets& levels, Search& search) const;
+  std::optional<double> grow_down(const LevelSets& levels, Search& search) const;
+  std::optional<double> grow_up(const LevelSets& levels, Search& search) const;
+  /// targets(), into `out`, with `cuts` as scratch.
+  void targets_into(const DesignPiece& measured, const LevelSets& levels, std::vector<SpeedTarget<double>>& out,
+                    std::vector<double>& cuts) const;
 
   const WindowModel& model_;
   Range goal_;
