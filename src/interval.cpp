@@ -278,7 +278,14 @@ Control<Interval> SegmentEnclosure::command_at(const Interval& position) const {
   return {segment_.start.push_off + position * delta_push_, segment_.start.step_angle + position * delta_angle_};
 }
 
-void SegmentEnclosure::decide(int bound, Leaf& leaf, Memo& memo) {
+// decide, value_at and enclose_monotone are flattened: every call inside is
+// inlined, the interval products of ceres::Jet's operations among them. An
+// out-of-line instance of a Jet operation is the one copy the linker keeps of
+// all translation units' (bounds.cpp's among them), so this file's inlining
+// limit (CMakeLists.txt) did not reach it: a verification is 12 % faster so.
+// (Flattening the proved bounds' thresholds the same way made them 10 %
+// slower: measured, not kept.)
+[[gnu::flatten]] void SegmentEnclosure::decide(int bound, Leaf& leaf, Memo& memo) {
   const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
   const Interval error = push_face(segment_.push_error, spec.push_error);
   const Control<Interval> along = command_at(Interval(0.0, 1.0));
@@ -382,7 +389,7 @@ struct SegmentEnclosure::CornerCache {
   std::vector<std::pair<Memo::Key, StepGeometry<Interval>>> geometries;
 };
 
-Interval SegmentEnclosure::value_at(int bound, double speed, const Leaf& leaf, double s, bool whole,
+[[gnu::flatten]] Interval SegmentEnclosure::value_at(int bound, double speed, const Leaf& leaf, double s, bool whole,
                                     CornerCache* cache) const {
   const BoundSpec& spec = kBounds[static_cast<std::size_t>(bound)];
   const Control<Interval> at = s == 0.0 ? segment_.start : s == 1.0 ? segment_.end : command_at(point(s));
@@ -509,7 +516,7 @@ StepEnclosure SegmentEnclosure::outline(const Interval& speed) const {
   return out;
 }
 
-StepEnclosure SegmentEnclosure::enclose_monotone(const Interval& speed, const Interval& position) const {
+[[gnu::flatten]] StepEnclosure SegmentEnclosure::enclose_monotone(const Interval& speed, const Interval& position) const {
   // Only clipped positions need geometries between the segment's ends.
   std::optional<CornerCache> cache;
   if (!constant_ && (position.lower() > 0.0 || position.upper() < 1.0)) cache.emplace();
