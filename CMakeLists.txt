@@ -68,12 +68,13 @@ add_library(ipwalk_core
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   set_source_files_properties(src/interval.cpp src/closed_loop.cpp PROPERTIES COMPILE_OPTIONS --param=max-inline-insns-single=200)
 endif()
-# The simulator's vector path (8 runs in the lanes of two AVX2 registers): the one translation
-# unit built with -mavx2, entered only after a run-time CPU check.
+# The vector paths, each entered only after a run-time CPU check: the simulator's (8 runs in the
+# lanes of two AVX2 registers) and the design engine's (4 step angles in one); the two translation
+# units built with -mavx2 (without -mfma: no contraction, each lane is the scalar path's arithmetic).
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
-  target_sources(ipwalk_core PRIVATE src/simulate_avx2.cpp)
-  set_source_files_properties(src/simulate_avx2.cpp PROPERTIES COMPILE_OPTIONS -mavx2)
-  set_source_files_properties(src/simulate.cpp PROPERTIES COMPILE_DEFINITIONS IPWALK_HAVE_VECTOR_PATH)
+  target_sources(ipwalk_core PRIVATE src/simulate_avx2.cpp src/window_avx2.cpp)
+  set_source_files_properties(src/simulate_avx2.cpp src/window_avx2.cpp PROPERTIES COMPILE_OPTIONS -mavx2)
+  set_source_files_properties(src/simulate.cpp src/window.cpp PROPERTIES COMPILE_DEFINITIONS IPWALK_HAVE_VECTOR_PATH)
 endif()
 add_library(ipwalk::ipwalk ALIAS ipwalk_core)
 set_target_properties(ipwalk_core PROPERTIES OUTPUT_NAME ipwalk EXPORT_NAME ipwalk)

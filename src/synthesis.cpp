@@ -1,7 +1,9 @@
 #include "ipwalk/synthesis.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdlib>
 #include <span>
 #include <utility>
 
@@ -97,19 +99,46 @@ int Synthesis::feasible_angle(std::size_t piece, const LevelSets& levels, int hi
   for (auto it = decided.rbegin(); it != decided.rend(); ++it) {
     if (same_targets(it->targets, t)) return it->angle;
   }
+  const int angle = serving_angle(t, hint);
+  decided.push_back({t, angle});
+  return angle;
+}
+
+int Synthesis::serving_angle(std::span<const SpeedTarget<double>> t, int hint) const {
   const int n = model_.angles();
   const double slack = model_.margins().push_off;
+  const auto serves = [&](const PushOffRange& r) { return !r.empty() && r.slack() >= slack; };
   hint = std::clamp(hint, 0, n - 1);
-  int angle = -1;
   // Outward from the hint: neighbouring pieces are usually served by
   // neighbouring angles.
-  for (int step = 0; step < 2 * n && angle < 0; ++step) {
-    const int k = hint + ((step % 2 == 0) ? step / 2 : -(step + 1) / 2);
-    if (k < 0 || k >= n) continue;
-    const PushOffRange r = model_.push_off_range(k, t);
-    if (!r.empty() && r.slack() >= slack) angle = k;
+  if (n < 4) {
+    for (int step = 0; step < 2 * n; ++step) {
+      const int k = hint + ((step % 2 == 0) ? step / 2 : -(step + 1) / 2);
+      if (k >= 0 && k < n && serves(model_.push_off_range(k, t))) return k;
+    }
+    return -1;
   }
-  decided.push_back({t, angle});
+  // Four neighbouring angles at a time (at once on the vector path): the
+  // block around the hint, then the next above and the next below, and so
+  // on; in a block, the serving angle nearest the hint. (Which one serves
+  // only orders later searches: the level sets depend on whether one does.)
+  const auto block = [&](int first) {
+    first = std::clamp(first, 0, n - 4);
+    const std::array<PushOffRange, 4> r = model_.push_off_ranges(first, t);
+    int best = -1;
+    for (int l = 0; l < 4; ++l) {
+      const int k = first + l;
+      if (serves(r[static_cast<std::size_t>(l)]) && (best < 0 || std::abs(k - hint) < std::abs(best - hint))) best = k;
+    }
+    return best;
+  };
+  int angle = block(hint - 2);
+  for (int j = 0; angle < 0; ++j) {
+    const int up = hint + 2 + 4 * j, down = hint - 6 - 4 * j;  // the blocks [up, up + 3] and [down, down + 3]
+    if (up > n - 1 && down + 3 < 0) break;
+    if (up <= n - 1) angle = block(up);
+    if (angle < 0 && down + 3 >= 0) angle = block(down);
+  }
   return angle;
 }
 

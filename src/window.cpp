@@ -1,7 +1,10 @@
 #include "ipwalk/window.hpp"
 
+#include <array>
 #include <limits>
+#include <stdexcept>
 
+#include "ipwalk/detail/window_lanes.hpp"
 #include "ipwalk/interval.hpp"
 
 namespace ipwalk {
@@ -10,6 +13,15 @@ WindowModel::WindowModel(const Config& config, int step_angle_steps, const Desig
     : config_(config), margins_(margins) {
   for (double phi : evenly_spaced(config.limits.step_angle_max, step_angle_steps)) {
     if (usable(phi)) angles_.push_back({phi, corners_at(phi)});
+  }
+  lanes_ = detail::window_lanes_available();
+  for (std::size_t c = 0; c < 4; ++c) {
+    for (const Angle& a : angles_) {
+      const StepGeometry<double>& g = a.corners[c];
+      const std::array<double, 7> fields = {g.drop,     g.cos_twice,       g.sin_twice, g.flight_limit,
+                                            g.mass_leg, g.fall_back_limit, g.push_gain};
+      for (std::size_t f = 0; f < 7; ++f) columns_[c][f].push_back(fields[f]);
+    }
   }
 }
 
@@ -45,6 +57,24 @@ PushOffRange WindowModel::push_off_range(int k, std::span<const SpeedTarget<doub
   return r;
 }
 
+std::array<PushOffRange, 4> WindowModel::push_off_ranges(int first, std::span<const SpeedTarget<double>> targets) const {
+  std::array<PushOffRange, 4> out;
+  if (!lanes_ || targets.empty() || targets.size() > detail::kLaneTargets) {
+    for (int l = 0; l < 4; ++l) out[static_cast<std::size_t>(l)] = push_off_range(first + l, targets);
+    return out;
+  }
+  std::array<detail::CornerColumns, 4> corners;
+  for (std::size_t c = 0; c < 4; ++c) {
+    const auto& f = columns_[c];
+    corners[c] = {f[0].data(), f[1].data(), f[2].data(), f[3].data(), f[4].data(), f[5].data(), f[6].data()};
+  }
+  const detail::FourRanges r =
+      detail::push_off_ranges_lanes(corners.data(), static_cast<std::size_t>(first), targets.data(), targets.size(),
+                                    config_.disturbance.push_off, margins_.heel_strike, config_.limits.push_off_max);
+  for (std::size_t l = 0; l < 4; ++l) out[l] = {r.lo[l], r.hi[l]};
+  return out;
+}
+
 double WindowModel::slack_at(const std::array<StepGeometry<double>, 4>& corners, double push_off,
                              std::span<const SpeedTarget<double>> targets) const {
   double slack = std::min(push_off, config_.limits.push_off_max - push_off);
@@ -60,5 +90,15 @@ double WindowModel::slack(const Control<double>& control, std::span<const SpeedT
   if (!usable(control.step_angle)) return -std::numeric_limits<double>::infinity();
   return slack_at(corners_at(control.step_angle), control.push_off, targets);
 }
+
+#if !defined(IPWALK_HAVE_VECTOR_PATH)
+namespace detail {
+bool window_lanes_available() { return false; }
+FourRanges push_off_ranges_lanes(const CornerColumns*, std::size_t, const SpeedTarget<double>*, std::size_t, double,
+                                 double, double) {
+  throw std::logic_error("design: this build has no vector path (x86-64 with AVX2)");
+}
+}  // namespace detail
+#endif
 
 }  // namespace ipwalk

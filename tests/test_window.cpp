@@ -1,6 +1,8 @@
 #include "ipwalk/window.hpp"
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <limits>
 #include <random>
 #include <vector>
@@ -8,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "fixtures.hpp"
+#include "ipwalk/detail/window_lanes.hpp"
 #include "ipwalk/interval.hpp"
 
 namespace ipwalk {
@@ -108,6 +111,44 @@ TEST(WindowModel, PushOffRangeServesEveryCornerOfTheWindow) {
   }
   EXPECT_GT(served, 5);
   EXPECT_TRUE(std::isinf(model.slack({5.0, 0.0}, target)));  // an angle box reaching 0 is not offered
+}
+
+// Four angles at once (the vector path where the CPU has AVX2) give
+// push_off_range's ranges bit for bit: random targets, contiguous or not,
+// served or not, a heel-strike margin, every block of the grid.
+TEST(WindowModel, FourAnglesAtOnceAreEachAnglesRangeToTheBit) {
+  if (!detail::window_lanes_available()) GTEST_SKIP() << "no vector path on this machine: the scalar loop is used";
+  const Config c = testing::paper_config();
+  const WindowModel model(c, 96, DesignMargins{0.05, 0.0});
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double smax = c.limits.speed_max;
+  int served = 0, compared = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    std::vector<SpeedTarget<double>> t;
+    // A tenth of the trials reach far above speed_max, where eq. 4 fails.
+    const double top = trial % 10 == 0 ? 2.0 * smax : smax;
+    double lo = u(rng) * 0.9 * top;
+    const int count = 1 + static_cast<int>(u(rng) * 5);
+    for (int i = 0; i < count; ++i) {
+      const double hi = std::min(top, lo + u(rng) * 0.3);
+      const double next_lo = u(rng) < 0.2 ? -0.1 : u(rng) * smax, next_hi = next_lo + u(rng) * 0.8;
+      t.push_back({lo, hi, next_lo, next_hi});
+      lo = u(rng) < 0.7 ? hi : hi + 0.01;  // mostly contiguous (the swing is shared), sometimes not
+    }
+    for (int first = 0; first + 3 < model.angles(); ++first) {
+      const std::array<PushOffRange, 4> four = model.push_off_ranges(first, t);
+      for (int l = 0; l < 4; ++l) {
+        const PushOffRange one = model.push_off_range(first + l, t);
+        const PushOffRange& lane = four[static_cast<std::size_t>(l)];
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(lane.lo), std::bit_cast<std::uint64_t>(one.lo)) << trial << " " << first + l;
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(lane.hi), std::bit_cast<std::uint64_t>(one.hi)) << trial << " " << first + l;
+        served += !one.empty();
+        ++compared;
+      }
+    }
+  }
+  EXPECT_GT(served, compared / 50);  // not only empty ranges
 }
 
 // The interval evaluation of the thresholds encloses the double one (the

@@ -17,6 +17,7 @@
 
 #include <array>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "ipwalk/window.hpp"
@@ -80,6 +81,9 @@ class Synthesis {
   struct Search;
   /// Index of a grid angle at which piece j is feasible, trying `hint` first; -1 if none.
   int feasible_angle(std::size_t piece, const LevelSets& levels, int hint, Search& search) const;
+  /// A grid angle at which some commanded push-off serves the targets with
+  /// the design's slack, searched outward from `hint`; -1 if none.
+  int serving_angle(std::span<const SpeedTarget<double>> targets, int hint) const;
   bool pieces_feasible(double lo, double hi, const LevelSets& levels, Search& search) const;
   std::optional<double> grow_down(const LevelSets& levels, Search& search) const;
   std::optional<double> grow_up(const LevelSets& levels, Search& search) const;

@@ -160,6 +160,10 @@ class WindowModel {
   /// Commanded push-offs at grid angle k that serve every target (within
   /// [0, push_off_max]).
   PushOffRange push_off_range(int k, std::span<const SpeedTarget<double>> targets) const;
+  /// push_off_range at the grid angles first..first + 3 (first >= 0, first +
+  /// 3 < angles()), evaluated at once on the vector path where the CPU has
+  /// AVX2: the same ranges, bit for bit.
+  std::array<PushOffRange, 4> push_off_ranges(int first, std::span<const SpeedTarget<double>> targets) const;
   /// Least slack (kg m/s) of a commanded control over every corner and
   /// target: min(p - least, most - p); negative where it fails, -inf where
   /// eq. 4 fails or the angle box leaves (0, 45 deg).
@@ -178,6 +182,10 @@ class WindowModel {
   Config config_;
   DesignMargins margins_;
   std::vector<Angle> angles_;
+  /// For the vector path: each corner's geometry at every angle, one column
+  /// per StepGeometry field (in its order).
+  std::array<std::array<std::vector<double>, 7>, 4> columns_;
+  bool lanes_ = false;  ///< the vector path is built and the CPU runs it
 };
 
 }  // namespace ipwalk
