@@ -101,17 +101,25 @@ class Prover {
       // 2026-12-18: it decided 3-7 % of the nodes, each of which this decides
       // too, in 7.4 M nodes of both configs' designs and 3-step limits, at
       // about a quarter of the cost of every node.)
+      // The corners in the order that decides soonest (the least push-off is
+      // mostly set at the long leg and the larger angle, corner 3, the most
+      // at the short leg and the smaller, corner 0: 95 % of the decided nodes
+      // need only these two), stopping where decided: least only rises and
+      // most only falls (std::max and std::min pass NaN over), so a decision
+      // on some corners is the decision on all four.
       double least = 0.0, most = config_.limits.push_off_max;
-      bool fails = false;
-      for (const std::optional<Corner>& c : corners.corner) {
+      bool decided = false;
+      for (const std::size_t k : {0u, 3u, 1u, 2u}) {
+        const std::optional<Corner>& c = corners.corner[k];
         if (!c) continue;  // outside (0, 45 deg) the thresholds turn around: this corner says nothing
         const Thresholds t = thresholds(w, *c, corners.angle);
-        fails = fails || t.flight_early.upper() <= 0.0;  // eq. 4 fails for every angle of the interval
         least = std::max({least, t.reach.lower(), t.stall.lower()});
         most = std::min({most, t.overshoot.upper(), t.strike.upper(), t.lift.upper()});
+        // Eq. 4 failing for every angle of the interval decides it too; NaN thresholds prove nothing.
+        decided = t.flight_early.upper() <= 0.0 || (least > most && !std::isnan(least) && !std::isnan(most));
+        if (decided) break;
       }
-      // NaN thresholds prove nothing.
-      if (fails || (least > most && !std::isnan(least) && !std::isnan(most))) continue;
+      if (decided) continue;
       if (depth <= 0) {
         hint_ = boost::numeric::median(corners.angle);
         return false;
