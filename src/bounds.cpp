@@ -49,19 +49,20 @@ class Prover {
   bool served_at(const Window& w, double angle) const {
     const Disturbance& d = config_.disturbance;
     double least = 0.0, most = config_.limits.push_off_max;
-    for (double sa : {-1.0, 1.0}) {
-      for (double sl : {-1.0, 1.0}) {
-        const double applied = angle + sa * d.step_angle;
-        if (!(applied > 0.0 && applied < 0.25 * M_PI)) return false;
-        const StepGeometry<double> g = step_geometry(applied, config_.walker.leg_length + sl * d.leg_length, config_.walker);
-        const TargetThresholds<double> x =
-            target_thresholds(swings(w, g), least_next(w), w.landing.next_hi, d.push_off, 0.0, g);
-        if (!(x.flight_early > 0.0)) return false;
-        least = std::max({least, x.reach, x.stall});
-        most = std::min({most, x.overshoot, x.strike, x.lift});
-      }
+    // The corners in the order refuted() takes them, stopping where the
+    // answer is no (least only rises and most only falls).
+    for (const auto& [sa, sl] : {std::pair{-1.0, -1.0}, std::pair{1.0, 1.0}, std::pair{-1.0, 1.0}, std::pair{1.0, -1.0}}) {
+      const double applied = angle + sa * d.step_angle;
+      if (!(applied > 0.0 && applied < 0.25 * M_PI)) return false;
+      const StepGeometry<double> g = step_geometry(applied, config_.walker.leg_length + sl * d.leg_length, config_.walker);
+      const TargetThresholds<double> x =
+          target_thresholds(swings(w, g), least_next(w), w.landing.next_hi, d.push_off, 0.0, g);
+      if (!(x.flight_early > 0.0)) return false;
+      least = std::max({least, x.reach, x.stall});
+      most = std::min({most, x.overshoot, x.strike, x.lift});
+      if (!(least < most - 1e-9)) return false;
     }
-    return least < most - 1e-9;
+    return true;
   }
 
   /// A grid angle outward from the last serving one that serves the window
