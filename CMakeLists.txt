@@ -22,6 +22,20 @@ find_package(CLI11 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
+# matio is not linked but loaded by src/io_mat.cpp when a .mat file is first read or written (with
+# HDF5 and libcurl it is half the libraries a command would load, 20 ms of every start-up): by
+# the soname of the library found here, so that the one the headers belong to is loaded.
+find_library(IPWALK_MATIO_LIBRARY NAMES matio HINTS ${MATIO_LIBRARY_DIRS} REQUIRED)
+if(NOT CMAKE_OBJDUMP)
+  find_program(CMAKE_OBJDUMP objdump REQUIRED)
+endif()
+execute_process(COMMAND ${CMAKE_OBJDUMP} -p ${IPWALK_MATIO_LIBRARY} OUTPUT_VARIABLE IPWALK_MATIO_HEADERS ERROR_QUIET)
+string(REGEX MATCH "SONAME +([^ \n]+)" IPWALK_MATIO_MATCH "${IPWALK_MATIO_HEADERS}")
+set(IPWALK_MATIO_SONAME "${CMAKE_MATCH_1}")
+if(NOT IPWALK_MATIO_SONAME)
+  message(FATAL_ERROR "cannot read the soname of ${IPWALK_MATIO_LIBRARY} (objdump: '${CMAKE_OBJDUMP}')")
+endif()
+message(STATUS "matio, loaded at run time: ${IPWALK_MATIO_SONAME}")
 # zlib (a dependency of matio): the .mat check inflates compressed elements.
 find_package(ZLIB REQUIRED)
 # SLEEF (libsleef-dev): vectorised cos/sin for the Monte Carlo simulator's
@@ -91,8 +105,9 @@ target_compile_features(ipwalk_core PUBLIC cxx_std_20)
 target_compile_options(ipwalk_core PRIVATE ${IPWALK_WARNINGS} PUBLIC -fno-math-errno -ffp-contract=off)
 target_link_libraries(ipwalk_core
   PUBLIC Eigen3::Eigen Ceres::ceres Boost::boost Threads::Threads nlohmann_json::nlohmann_json
-  PRIVATE yaml-cpp PkgConfig::IPOPT PkgConfig::MATIO ZLIB::ZLIB PkgConfig::SLEEF ${UMFPACK_LIBRARY})
-target_include_directories(ipwalk_core PRIVATE ${UMFPACK_INCLUDE_DIR})
+  PRIVATE yaml-cpp PkgConfig::IPOPT ZLIB::ZLIB PkgConfig::SLEEF ${UMFPACK_LIBRARY} ${CMAKE_DL_LIBS})
+target_include_directories(ipwalk_core PRIVATE ${UMFPACK_INCLUDE_DIR} ${MATIO_INCLUDE_DIRS})
+set_source_files_properties(src/io_mat.cpp PROPERTIES COMPILE_DEFINITIONS "IPWALK_MATIO_SONAME=\"${IPWALK_MATIO_SONAME}\"")
 # MUMPS, Ipopt's linear solver: from 5.3 on (its save/restore feature) every
 # call computes the size of a save file, which src/nlp.cpp replaces. The
 # version comes from the header Debian ships with the library.

@@ -1,8 +1,13 @@
 // The MATLAB .mat tables of io.hpp: the authors' struct C, read (after the
-// structural check of detail/mat_elements.hpp) and written with matio.
+// structural check of detail/mat_elements.hpp) and written with matio,
+// loaded at the first use.
+#include <dlfcn.h>
+
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <matio.h>
@@ -19,24 +24,64 @@ using detail::read_text;
 
 namespace {
 
+/// matio, loaded when a .mat file is first read or written instead of with
+/// the program: it brings HDF5 and through it libcurl and a TLS stack, about
+/// 35 libraries and 20 ms of start-up for every command (the design of three
+/// controllers takes a quarter of a second). The library is the one the build
+/// was configured with, by its soname (CMakeLists.txt); the functions are its
+/// own, found by name.
+// matio's functions used here: (its name, ours).
+#define IPWALK_MATIO_FUNCTIONS(X)                                                                       \
+  X(Mat_Open, open) X(Mat_Close, close) X(Mat_VarFree, var_free) X(Mat_VarGetNumberOfFields, number_of_fields) \
+  X(Mat_VarGetStructFieldnames, field_names) X(Mat_VarGetStructFieldByName, field_by_name)               \
+  X(Mat_VarRead, var_read) X(Mat_VarCreate, var_create) X(Mat_VarCreateStruct, var_create_struct)         \
+  X(Mat_VarSetStructFieldByName, set_field_by_name) X(Mat_CreateVer, create_ver) X(Mat_VarWrite, var_write)
+
+struct Matio {
+#define IPWALK_MATIO_POINTER(matio_name, name) decltype(&::matio_name) name;
+  IPWALK_MATIO_FUNCTIONS(IPWALK_MATIO_POINTER)
+#undef IPWALK_MATIO_POINTER
+};
+
+const Matio& matio() {
+  static const Matio loaded = [] {
+    void* library = dlopen(IPWALK_MATIO_SONAME, RTLD_NOW | RTLD_LOCAL);
+    if (!library) {
+      const char* why = dlerror();
+      throw std::runtime_error(std::string("cannot load matio (" IPWALK_MATIO_SONAME ") for .mat files: ") +
+                               (why ? why : "unknown error"));
+    }
+    Matio m{};
+    const auto find = [&](auto& function, const char* name) {
+      function = reinterpret_cast<std::remove_reference_t<decltype(function)>>(dlsym(library, name));
+      if (!function) throw std::runtime_error(std::string(IPWALK_MATIO_SONAME " has no function ") + name);
+    };
+#define IPWALK_MATIO_FIND(matio_name, name) find(m.name, #matio_name);
+    IPWALK_MATIO_FUNCTIONS(IPWALK_MATIO_FIND)
+#undef IPWALK_MATIO_FIND
+    return m;
+  }();
+  return loaded;
+}
+
 struct MatFile {
   mat_t* handle = nullptr;
   ~MatFile() {
-    if (handle) Mat_Close(handle);
+    if (handle) matio().close(handle);
   }
 };
 struct MatVar {
   matvar_t* var = nullptr;
   ~MatVar() {
-    if (var) Mat_VarFree(var);
+    if (var) matio().var_free(var);
   }
 };
 
 /// The struct's field table is what Mat_VarGetStructFieldByName walks: check
 /// it before asking (a file cut inside the field names leaves it half-built).
 void check_struct(const matvar_t* c, const std::string& source) {
-  const std::size_t fields = Mat_VarGetNumberOfFields(const_cast<matvar_t*>(c));
-  char* const* names = Mat_VarGetStructFieldnames(c);
+  const std::size_t fields = matio().number_of_fields(const_cast<matvar_t*>(c));
+  char* const* names = matio().field_names(c);
   bool ok = c->rank == 2 && c->dims && c->dims[0] == 1 && c->dims[1] == 1 && fields >= 1 && fields <= 64 && names &&
             c->data && c->data_size == sizeof(matvar_t*) && c->nbytes >= fields * sizeof(matvar_t*);
   for (std::size_t i = 0; ok && i < fields; ++i) ok = names[i] != nullptr;
@@ -45,7 +90,7 @@ void check_struct(const matvar_t* c, const std::string& source) {
 
 std::vector<double> mat_field(matvar_t* c, const char* name, const std::string& source, std::size_t* rows,
                               std::size_t* cols) {
-  matvar_t* field = Mat_VarGetStructFieldByName(c, name, 0);
+  matvar_t* field = matio().field_by_name(c, name, 0);
   if (!field) throw InputError(source + ": struct 'C' has no field '" + name + "'");
   if (field->class_type != MAT_C_DOUBLE || field->isComplex || field->rank != 2 || !field->dims || !field->data) {
     throw InputError(source + ": field 'C." + name + "' must be a real double matrix");
@@ -67,9 +112,9 @@ std::vector<double> mat_field(matvar_t* c, const char* name, const std::string& 
 
 MatTables read_mat(const std::string& path) {
   detail::check_mat_elements(path, read_text(path));
-  MatFile file{Mat_Open(path.c_str(), MAT_ACC_RDONLY)};
+  MatFile file{matio().open(path.c_str(), MAT_ACC_RDONLY)};
   if (!file.handle) throw InputError(path + ": cannot open as a MATLAB file");
-  MatVar c{Mat_VarRead(file.handle, "C")};
+  MatVar c{matio().var_read(file.handle, "C")};
   if (!c.var) throw InputError(path + ": no variable 'C' (expected the struct C with wMeasured, wTarget, p, phi)");
   if (c.var->class_type != MAT_C_STRUCT) throw InputError(path + ": variable 'C' is not a struct");
   check_struct(c.var, path);
@@ -113,12 +158,12 @@ matvar_t* mat_of_json(const nlohmann::json& j, const std::string& path) {
   std::size_t dims[2] = {1, 1};
   if (j.is_number()) {
     double x = j.get<double>();
-    return Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, &x, 0);
+    return matio().var_create(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, &x, 0);
   }
   if (j.is_string()) {
     std::string text = j.get<std::string>();
     dims[1] = text.size();
-    return Mat_VarCreate(nullptr, MAT_C_CHAR, MAT_T_UINT8, 2, dims, text.data(), 0);
+    return matio().var_create(nullptr, MAT_C_CHAR, MAT_T_UINT8, 2, dims, text.data(), 0);
   }
   if (j.is_array()) {
     std::vector<double> row;
@@ -127,17 +172,17 @@ matvar_t* mat_of_json(const nlohmann::json& j, const std::string& path) {
       row.push_back(x.is_number() ? x.get<double>() : std::numeric_limits<double>::quiet_NaN());
     }
     dims[1] = row.size();
-    return Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, row.data(), 0);
+    return matio().var_create(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, row.data(), 0);
   }
   if (!j.is_object()) return nullptr;
   std::vector<std::string> names;
   for (auto it = j.begin(); it != j.end(); ++it) names.push_back(it.key());
   std::vector<const char*> fields;
   for (const std::string& n : names) fields.push_back(n.c_str());
-  matvar_t* s = Mat_VarCreateStruct(nullptr, 2, dims, fields.data(), static_cast<unsigned>(fields.size()));
+  matvar_t* s = matio().var_create_struct(nullptr, 2, dims, fields.data(), static_cast<unsigned>(fields.size()));
   if (!s) throw InputError(path + ": cannot build a MATLAB struct");
   for (const std::string& n : names) {
-    if (matvar_t* v = mat_of_json(j[n], path)) Mat_VarSetStructFieldByName(s, n.c_str(), 0, v);
+    if (matvar_t* v = mat_of_json(j[n], path)) matio().set_field_by_name(s, n.c_str(), 0, v);
   }
   return s;
 }
@@ -155,26 +200,26 @@ void write_mat(const std::string& path, const MatTables& t) {
       phi[i + j * n] = t.step_angle[j][i];
     }
   }
-  MatFile file{Mat_CreateVer(path.c_str(), nullptr, MAT_FT_MAT5)};
+  MatFile file{matio().create_ver(path.c_str(), nullptr, MAT_FT_MAT5)};
   if (!file.handle) throw InputError(path + ": cannot create MATLAB file");
   std::vector<const char*> fields = {"wMeasured", "wTarget", "p", "phi"};
   if (!t.config.is_null()) fields.push_back("config");
   if (!t.stability.is_null()) fields.push_back("stability");
   std::size_t struct_dims[2] = {1, 1};
-  MatVar c{Mat_VarCreateStruct("C", 2, struct_dims, fields.data(), static_cast<unsigned>(fields.size()))};
+  MatVar c{matio().var_create_struct("C", 2, struct_dims, fields.data(), static_cast<unsigned>(fields.size()))};
   const auto add = [&](const char* name, std::vector<double> data, std::size_t rows, std::size_t cols) {
     std::size_t dims[2] = {rows, cols};
     // MAT_F_DONT_COPY_DATA would alias our buffer; let matio copy it.
-    matvar_t* v = Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, data.data(), 0);
-    Mat_VarSetStructFieldByName(c.var, name, 0, v);
+    matvar_t* v = matio().var_create(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, data.data(), 0);
+    matio().set_field_by_name(c.var, name, 0, v);
   };
   add("wMeasured", t.speeds, n, 1);
   add("wTarget", t.targets, 1, k);
   add("p", p, n, k);
   add("phi", phi, n, k);
-  if (!t.config.is_null()) Mat_VarSetStructFieldByName(c.var, "config", 0, mat_of_json(t.config, path));
-  if (!t.stability.is_null()) Mat_VarSetStructFieldByName(c.var, "stability", 0, mat_of_json(t.stability, path));
-  if (Mat_VarWrite(file.handle, c.var, MAT_COMPRESSION_NONE) != 0) throw InputError(path + ": writing struct C failed");
+  if (!t.config.is_null()) matio().set_field_by_name(c.var, "config", 0, mat_of_json(t.config, path));
+  if (!t.stability.is_null()) matio().set_field_by_name(c.var, "stability", 0, mat_of_json(t.stability, path));
+  if (matio().var_write(file.handle, c.var, MAT_COMPRESSION_NONE) != 0) throw InputError(path + ": writing struct C failed");
 }
 
 ControllerTable mat_column(const MatTables& t, std::size_t j, const std::string& source) {

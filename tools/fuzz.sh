@@ -26,6 +26,10 @@ flags=(-std=c++20 -O1 -g -fno-omit-frame-pointer -fno-math-errno -ffp-contract=o
        -fsanitize=address,undefined -fno-sanitize-recover=undefined
        -Iinclude -I"$out/generated/include" $(pkg-config --cflags eigen3 matio))
 libs=(-lyaml-cpp $(pkg-config --libs matio) -lz)
+# src/io_mat.cpp loads matio by its soname (CMakeLists.txt reads it the same way).
+matio_soname=$(objdump -p "$(pkg-config --variable=libdir matio)/libmatio.so" | awk '$1 == "SONAME" {print $2}')
+[ -n "$matio_soname" ] || { echo "fuzz: cannot read matio's soname" >&2; exit 1; }
+flags+=("-DIPWALK_MATIO_SONAME=\"$matio_soname\"")
 sources=(src/model.cpp src/table.cpp src/io.cpp src/io_mat.cpp src/mat_elements.cpp)
 harnesses=(config csv json mat)
 
