@@ -99,9 +99,13 @@ class Prover {
       if (corners.angle.upper() <= d.step_angle) continue;
       // The mean-value form, intersected with the natural extension its Jets
       // carry. (The natural extension on its own was tried first until
-      // 2026-12-18: it decided 3-7 % of the nodes, each of which this decides
-      // too, in 7.4 M nodes of both configs' designs and 3-step limits, at
-      // about a quarter of the cost of every node.)
+      // 2026-12-18, at about a quarter of the cost of every node. It decided
+      // 3-7 % of the nodes, and in 7.4 M nodes of both configs' designs and
+      // 3-step limits, and 46 M of a review's random windows, this decides
+      // each of them too at the default depth. Not by construction: a Jet
+      // divides as f (1/g), which can be an ulp wider than f / g, and at
+      // depth 3 the review found 4 nodes, margins of 1e-14, that only the
+      // natural extension refuted. Either way the bound is proved.)
       // The corners in the order that decides soonest (the least push-off is
       // mostly set at the long leg and the larger angle, corner 3, the most
       // at the short leg and the smaller, corner 0: 95 % of the decided nodes
