@@ -76,6 +76,99 @@ std::optional<GoalChoice> choose(const WindowModel& model, double target, const 
   return best;
 }
 
+/// The certified front points (`--certify-front`): each goal of the front
+/// built into a table and verified without counterexample search.
+void certify_front(const Config& config, const WindowModel& model, const FrontOptions& fo, double target,
+                   int max_nodes, const VerifyOptions& verify_options, std::vector<FrontPoint>& front) {
+  VerifyOptions quick = verify_options;
+  quick.search = false;
+  for (FrontPoint& p : front) {
+    if (Clock::now() > verify_options.deadline) return;
+    const DesignedController c = certify_goal(config, model, fo, target, p.goal_set, true, max_nodes, quick);
+    p.certified = c.table && c.certificate.certified;
+    if (p.certified) {
+      p.certified_goal_set = c.certificate.goal_set;
+      p.certified_max_steps = c.certificate.max_steps_to_goal;
+    }
+  }
+}
+
+/// What a certificate teaches: how far inside the asked goal the certified
+/// goal set lies (half a verifier cell of slack), raised in the synthesis'
+/// entry inset where it is at least a quarter cell more. True if it was.
+bool learn_entry_inset(const DesignedController& c, const Range& asked, double cell, std::array<double, 2>& inset) {
+  if (!c.table || !c.certificate.certified || !c.certificate.goal_set) return false;
+  const Range& found = *c.certificate.goal_set;
+  const std::array<double, 2> gap = {found[0] - asked[0] + 0.5 * cell, asked[1] - found[1] + 0.5 * cell};
+  bool learned = false;
+  for (std::size_t e = 0; e < 2; ++e) {
+    if (gap[e] > inset[e] + 0.25 * cell) {
+      inset[e] = gap[e];
+      learned = true;
+    }
+  }
+  return learned;
+}
+
+/// Tables built for `goal` and certified (no counterexample search), up to
+/// 1 + options.attempts times: after each, what its certificate taught goes
+/// into the entry inset and the goal is re-chosen (the same width if it
+/// taught something, else a little wider). The best table found, ranked:
+/// a table, certified and arriving, then fewer steps, then narrower.
+std::optional<DesignedController> certify_attempts(const Config& config, const WindowModel& model,
+                                                   const FrontOptions& fo, double target, std::optional<GoalChoice> goal,
+                                                   const DesignedController& engine, const DesignOptions& options,
+                                                   const VerifyOptions& verify_options) {
+  const int max_nodes = options.max_nodes.value_or(config.engine.max_nodes);
+  VerifyOptions quick = verify_options;
+  quick.search = false;
+  const auto rank = [](const DesignedController& x) {
+    const VerifyReport& r = x.certificate;
+    return std::make_tuple(!x.table, !(r.certified && r.max_steps_to_goal), r.max_steps_to_goal.value_or(1 << 20),
+                           r.goal_set ? width_of(*r.goal_set) : 1e300);
+  };
+  std::optional<DesignedController> best;
+  FrontOptions entering = fo;
+  for (int attempt = 0; attempt <= options.attempts && goal; ++attempt) {
+    if (attempt > 0 && Clock::now() > verify_options.deadline) break;  // keep the best so far
+    DesignedController c = certify_goal(config, model, entering, target, goal->goal, true, max_nodes, quick);
+    c.name = engine.name;
+    c.max_steps = engine.max_steps;
+    c.narrowest = engine.narrowest;
+    c.front = engine.front;
+    c.attempts = attempt;
+    if (c.note.empty()) c.note = engine.note;
+    const bool good = c.table && meets(c.certificate, options.max_steps);
+    if (c.table && (!best || rank(c) < rank(*best))) best = c;
+    if (good) break;
+    const double cell = config.limits.speed_max / verify_options.cells;
+    const bool learned = learn_entry_inset(c, goal->goal, cell, entering.synthesis.entry_inset);
+    double width = width_of(goal->goal) * (learned ? 1.0 : 1.03);
+    goal.reset();
+    const FrontOptions within = within_steps(entering, options.max_steps);
+    for (int widen = 0; widen < 8 && !goal; ++widen, width *= 1.03) {
+      const std::optional<GoalChoice> g = best_goal_of_width(model, target, width, within);
+      if (g && (!options.max_steps || g->steps <= *options.max_steps)) goal = g;
+    }
+  }
+  return best;
+}
+
+/// Why a table that was built does not meet what was asked ("" if it does).
+std::string shortfall(const VerifyReport& r, std::optional<int> max_steps) {
+  if (meets(r, max_steps)) return "";
+  if (!r.certified) {
+    return "not certified: " + fixed(100.0 * r.fails_fraction, 1) + " % of the speeds refuted, " +
+           fixed(100.0 * r.unknown_fraction, 1) + " % unproved";
+  }
+  if (!r.max_steps_to_goal) return "certified, but some speeds are not proved to reach the goal set";
+  return "certified within " + std::to_string(*r.max_steps_to_goal) + " worst-case steps, not the " +
+         std::to_string(*max_steps) + " asked";
+}
+
+/// One target: the engine's narrowest invariant goal and its width-steps
+/// front, the goal chosen within the asked steps, tables certified for it
+/// (certify_attempts), and the best one's full certificate.
 DesignedController design_target(const Config& config, const WindowModel& model, double target,
                                  const DesignOptions& options, const VerifyOptions& verify_options) {
   const auto start = Clock::now();
@@ -86,42 +179,28 @@ DesignedController design_target(const Config& config, const WindowModel& model,
   const FrontOptions fo = design_front_options(config, design_resolution(config), verify_options);
   // The time limit is checked between the engine's stages: past it, what is
   // left undone is unknown (no table, or the best certified one so far).
-  const auto late = [&] { return Clock::now() > verify_options.deadline; };
-  const auto timed_out = [&](DesignedController& c) {
-    if (!late()) return false;
-    c.note = "time limit reached during the design";
-    c.timed_out = true;
+  const auto stop = [&](DesignedController& c, const std::string& note, bool timed_out) {
+    c.note = note;
+    c.timed_out = timed_out;
     c.seconds = since(start);
-    return true;
+    return c;
   };
+  const auto late = [&] { return Clock::now() > verify_options.deadline; };
+  const char* const late_note = "time limit reached during the design";
   out.narrowest = narrowest_invariant_goal(model, target, fo);
-  if (timed_out(out)) return out;
-  if (!out.narrowest) {
-    out.note = "the design engine finds no invariant goal set around the target";
-    out.seconds = since(start);
-    return out;
-  }
+  if (late()) return stop(out, late_note, true);
+  if (!out.narrowest) return stop(out, "the design engine finds no invariant goal set around the target", false);
   for (const GoalChoice& g : goal_front(model, target, *out.narrowest, options.excesses, fo)) {
-    FrontPoint p;
+    FrontPoint& p = out.front.emplace_back();
     p.max_steps = g.steps;
     p.goal_set = g.goal;
     p.width = width_of(g.goal);
-    out.front.push_back(p);
   }
-  if (timed_out(out)) return out;
+  if (late()) return stop(out, late_note, true);
   if (options.certify_front) {
-    VerifyOptions quick = verify_options;
-    quick.search = false;
-    for (FrontPoint& p : out.front) {
-      if (timed_out(out)) return out;
-      const DesignedController c = certify_goal(config, model, fo, target, p.goal_set, true,
-                                                options.max_nodes.value_or(config.engine.max_nodes), quick);
-      p.certified = c.table && c.certificate.certified;
-      if (p.certified) {
-        p.certified_goal_set = c.certificate.goal_set;
-        p.certified_max_steps = c.certificate.max_steps_to_goal;
-      }
-    }
+    certify_front(config, model, fo, target, options.max_nodes.value_or(config.engine.max_nodes), verify_options,
+                  out.front);
+    if (late()) return stop(out, late_note, true);
   }
   std::optional<GoalChoice> goal = choose(model, target, out.front, *out.narrowest, options.max_steps, fo);
   if (!goal && !out.front.empty()) {
@@ -130,80 +209,19 @@ DesignedController design_target(const Config& config, const WindowModel& model,
     out.note = "no goal set found within " + std::to_string(*options.max_steps) + " worst-case steps; the fewest are " +
                std::to_string(goal->steps);
   }
-  if (!goal) {
-    out.note = "the design engine finds no goal set that every speed enters";
-    out.seconds = since(start);
-    return out;
-  }
-
-  const int max_nodes = options.max_nodes.value_or(config.engine.max_nodes);
-  VerifyOptions quick = verify_options;
-  quick.search = false;
-  std::optional<DesignedController> best;
-  const auto rank = [](const DesignedController& x) {
-    // A table first, certified and arriving first, then fewer steps, then narrower.
-    const VerifyReport& r = x.certificate;
-    return std::make_tuple(!x.table, !(r.certified && r.max_steps_to_goal), r.max_steps_to_goal.value_or(1 << 20),
-                           r.goal_set ? width_of(*r.goal_set) : 1e300);
-  };
-  // What certificates teach: how far inside the goal the certified goal set
-  // lies. The first ring then enters that, and the goal is re-chosen for it.
-  FrontOptions entering = fo;
-  for (int attempt = 0; attempt <= options.attempts && goal; ++attempt) {
-    if (attempt > 0 && late()) break;  // keep the best so far
-    DesignedController c = certify_goal(config, model, entering, target, goal->goal, true, max_nodes, quick);
-    c.name = out.name;
-    c.max_steps = out.max_steps;
-    c.narrowest = out.narrowest;
-    c.front = out.front;
-    c.attempts = attempt;
-    if (c.note.empty()) c.note = out.note;
-    const bool good = c.table && meets(c.certificate, options.max_steps);
-    if (c.table && (!best || rank(c) < rank(*best))) best = c;
-    if (good) break;
-    std::array<double, 2>& inset = entering.synthesis.entry_inset;
-    bool learned = false;
-    if (c.table && c.certificate.certified && c.certificate.goal_set) {
-      const Range& found = *c.certificate.goal_set;
-      const double cell = config.limits.speed_max / verify_options.cells;
-      const std::array<double, 2> gap = {found[0] - goal->goal[0] + 0.5 * cell, goal->goal[1] - found[1] + 0.5 * cell};
-      for (std::size_t e = 0; e < 2; ++e) {
-        if (gap[e] > inset[e] + 0.25 * cell) {
-          inset[e] = gap[e];
-          learned = true;
-        }
-      }
-    }
-    // The same width if the certificate taught something, else a little
-    // wider: the narrowest goal there (with what was learned) within the steps.
-    double width = width_of(goal->goal) * (learned ? 1.0 : 1.03);
-    goal.reset();
-    const FrontOptions within = within_steps(entering, options.max_steps);
-    for (int widen = 0; widen < 8 && !goal; ++widen, width *= 1.03) {
-      const std::optional<GoalChoice> g = best_goal_of_width(model, target, width, within);
-      if (g && (!options.max_steps || g->steps <= *options.max_steps)) goal = g;
-    }
-  }
-  if (!best && timed_out(out)) return out;
+  if (!goal) return stop(out, "the design engine finds no goal set that every speed enters", false);
+  std::optional<DesignedController> best =
+      certify_attempts(config, model, fo, target, goal, out, options, verify_options);
+  if (!best && late()) return stop(out, late_note, true);
   if (!best) {
-    out.note = "no table within " + std::to_string(max_nodes) + " nodes";
-    out.seconds = since(start);
-    return out;
+    const int max_nodes = options.max_nodes.value_or(config.engine.max_nodes);
+    return stop(out, "no table within " + std::to_string(max_nodes) + " nodes", false);
   }
   DesignedController result = std::move(*best);
   if (!result.certificate.certified) {
-    VerifyOptions full = verify_options;  // with counterexamples
-    result.certificate = verify(config, *result.table, target, full);
+    result.certificate = verify(config, *result.table, target, verify_options);  // with counterexamples
   }
-  if (!meets(result.certificate, options.max_steps) && result.note.empty()) {
-    const VerifyReport& r = result.certificate;
-    result.note = !r.certified ? "not certified: " + fixed(100.0 * r.fails_fraction, 1) + " % of the speeds refuted, " +
-                                     fixed(100.0 * r.unknown_fraction, 1) + " % unproved"
-                  : !r.max_steps_to_goal ? "certified, but some speeds are not proved to reach the goal set"
-                                         : "certified within " + std::to_string(*r.max_steps_to_goal) +
-                                               " worst-case steps, not the " + std::to_string(*options.max_steps) +
-                                               " asked";
-  }
+  if (result.note.empty()) result.note = shortfall(result.certificate, options.max_steps);
   result.timed_out = result.timed_out || result.certificate.timed_out;
   result.seconds = since(start);
   return result;
