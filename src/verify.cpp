@@ -177,25 +177,12 @@ Cells refine_edges(const Cells& cells, CellSpan span, double reach, int parts, c
   return out;
 }
 
-}  // namespace
-
-VerifyReport verify(const Config& config, const ControllerTable& table, double target, const VerifyOptions& options) {
-  require_subnormals();
-  if (options.cells < 1 || options.cells > kMaxCells) {
-    throw InputError("verify: --cells " + std::to_string(options.cells) + " must lie in [1, " + std::to_string(kMaxCells) + "]");
-  }
-  if (!(target >= 0.0 && target <= config.limits.speed_max)) {
-    throw InputError("verify: --target " + std::to_string(target) + " is outside [0, speed_max = " +
-                     std::to_string(config.limits.speed_max) + "]");
-  }
-  const auto start = std::chrono::steady_clock::now();
-  const Deadline limit(options.time_limit, "verify");
-  const auto deadline = std::min(limit.when(), options.deadline);
-  const auto late = [&] { return std::chrono::steady_clock::now() > deadline; };
-  ClosedLoopOptions loop_options = options.closed_loop;
-  loop_options.threads = options.threads;
-  loop_options.deadline = deadline;
-  const ClosedLoop closed_loop(config, table, loop_options);
+/// Every cell of the uniform grid enclosed (one lane of the speed range per
+/// thread), then the goal set's edges refined to a finer resolution. Cells
+/// left when `late()` are unknown.
+template <typename Late>
+Cells enclose_cells(const Config& config, const ClosedLoop& closed_loop, double target, const VerifyOptions& options,
+                    const Late& late, std::chrono::steady_clock::time_point deadline) {
   Cells cells;
   cells.bounds = CellGrid::uniform(0.0, config.limits.speed_max, options.cells).bounds();
   cells.enclosures.resize(static_cast<std::size_t>(options.cells));
@@ -210,7 +197,6 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
     if (!late()) cells.enclosures[i] = closed_loop.enclose(cells.bounds[i], cells.bounds[i + 1]);  // else unknown
     enclosing.done();
   });
-  // The goal set's edges, to a finer resolution.
   for (int round = 0; round < options.edge_rounds && options.edge_parts > 1; ++round) {
     const auto span = smallest_invariant_span(cells.loop(), target);
     if (!span) break;
@@ -219,19 +205,22 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
     const double cell = config.limits.speed_max / options.cells;
     cells = refine_edges(cells, *span, cell / (round + 1), options.edge_parts, closed_loop, options.threads, deadline);
   }
+  return cells;
+}
 
+/// Each cell's result from its enclosure: safe, or (after a counterexample
+/// search, if asked and in time) fails or unknown; and eq. 17 proved or not.
+template <typename Late>
+std::vector<CellResult> classify_cells(const Config& config, const ControllerTable& table, double target,
+                                       const Cells& cells, const VerifyOptions& options, const Late& late,
+                                       std::vector<std::optional<Counterexample>>& counterexamples) {
   const std::size_t n = cells.enclosures.size();
-  const TransitionTable loop = cells.loop();
-  const CellGrid& grid = loop.grid();
-  VerifyReport report;
-  report.target = target;
-  report.disturbance = config.disturbance;
-  report.cells.resize(n);
-  std::vector<std::optional<Counterexample>> counterexamples(n);
+  std::vector<CellResult> results(n);
+  counterexamples.assign(n, std::nullopt);
   StageProgress searching(options.progress, "verify: searching unproved cells", n);
   detail::parallel_for(n, options.threads, [&](std::size_t i) {
     const CellEnclosure& e = cells.enclosures[i];
-    CellResult& cell = report.cells[i];
+    CellResult& cell = results[i];
     cell.lo = cells.bounds[i];
     cell.hi = cells.bounds[i + 1];
     cell.next_lo = e.next_lo;
@@ -253,12 +242,20 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
     cell.lyapunov_decrease = e.fall_free && next_known && farthest_next < nearest;
     searching.done();
   });
+  return results;
+}
 
-  // Set iteration on the single-control closed loop (the engine's own code).
+/// The report's sets and figures from its classified cells: set iteration on
+/// the single-control closed loop (the engine's own code) for the viable set,
+/// the goal set and the steps to it; the shares of the speed range; eq. 17's
+/// goal set; and the verdict.
+void summarise(const Config& config, const TransitionTable& loop, VerifyReport& report) {
+  const CellGrid& grid = loop.grid();
+  const std::size_t n = report.cells.size();
   const std::vector<bool> viable = viable_cells(loop);
   report.viable_set = runs_of(grid, viable);
   std::vector<bool> goal(n, false);
-  if (const auto span = smallest_invariant_span(loop, target)) {
+  if (const auto span = smallest_invariant_span(loop, report.target)) {
     report.goal_set = Range{grid.lo(span->first), grid.hi(span->second)};
     for (int c = span->first; c <= span->second; ++c) goal[static_cast<std::size_t>(c)] = true;
   }
@@ -277,7 +274,6 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
     safe += cell.status == CellStatus::safe ? share : 0.0;
     fails += cell.status == CellStatus::fails ? share : 0.0;
     unproved[i] = !cell.lyapunov_decrease;
-    if (counterexamples[i]) report.counterexamples.push_back(*counterexamples[i]);
   }
   if (all_reach) report.max_steps_to_goal = max_steps;
   const auto lyap = runs_of(grid, unproved);
@@ -288,6 +284,37 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   report.fails_fraction = std::min(fails, 1.0 - report.safe_fraction);
   report.unknown_fraction = std::max(0.0, 1.0 - report.safe_fraction - report.fails_fraction);
   report.certified = all_safe && std::all_of(viable.begin(), viable.end(), [](bool v) { return v; });
+}
+
+}  // namespace
+
+VerifyReport verify(const Config& config, const ControllerTable& table, double target, const VerifyOptions& options) {
+  require_subnormals();
+  if (options.cells < 1 || options.cells > kMaxCells) {
+    throw InputError("verify: --cells " + std::to_string(options.cells) + " must lie in [1, " + std::to_string(kMaxCells) + "]");
+  }
+  if (!(target >= 0.0 && target <= config.limits.speed_max)) {
+    throw InputError("verify: --target " + std::to_string(target) + " is outside [0, speed_max = " +
+                     std::to_string(config.limits.speed_max) + "]");
+  }
+  const auto start = std::chrono::steady_clock::now();
+  const Deadline limit(options.time_limit, "verify");
+  const auto deadline = std::min(limit.when(), options.deadline);
+  const auto late = [&] { return std::chrono::steady_clock::now() > deadline; };
+  ClosedLoopOptions loop_options = options.closed_loop;
+  loop_options.threads = options.threads;
+  loop_options.deadline = deadline;
+  const ClosedLoop closed_loop(config, table, loop_options);
+  const Cells cells = enclose_cells(config, closed_loop, target, options, late, deadline);
+  VerifyReport report;
+  report.target = target;
+  report.disturbance = config.disturbance;
+  std::vector<std::optional<Counterexample>> counterexamples;
+  report.cells = classify_cells(config, table, target, cells, options, late, counterexamples);
+  for (std::optional<Counterexample>& c : counterexamples) {
+    if (c) report.counterexamples.push_back(std::move(*c));
+  }
+  summarise(config, cells.loop(), report);
   report.timed_out = late() && !report.certified;  // a certificate left nothing unknown
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;
