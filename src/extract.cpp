@@ -113,43 +113,43 @@ class Extractor {
   std::vector<std::optional<PushOffRange>> ranges_;
 };
 
-}  // namespace
+/// Pieces held at an end of their push-offs (-1 the low end, +1 the high
+/// end, 0 free): with `attain_from`, those whose window starts or ends at the
+/// target and those at the goal's floor and ceiling.
+std::vector<int> held_pieces(const Synthesis& synthesis, const ExtractOptions& options) {
+  const auto& pieces = synthesis.pieces();
+  std::vector<int> held(pieces.size(), 0);
+  if (!options.attain_from) return held;
+  const double dw = synthesis.model().config().disturbance.speed, piece = pieces.front().hi - pieces.front().lo;
+  const SynthesisOptions& so = synthesis.options();
+  const Range& goal = synthesis.goal();
+  const auto hold = [&](double measured, int end) {
+    for (std::size_t j = 0; j < pieces.size(); ++j) {
+      if (pieces[j].lo <= measured && measured < pieces[j].hi && held[j] == 0) held[j] = end;
+    }
+  };
+  const double floor = goal[0] + so.ring_margin + so.entry_inset[0] + 2 * piece;
+  const double ceiling = goal[1] - so.ring_margin - so.entry_inset[1] - 2 * piece;
+  hold(*options.attain_from + dw, -1);  // its window starts at the target
+  hold(*options.attain_from - dw, +1);  // ... ends at it
+  if (floor + 2 * dw <= goal[1]) hold(floor + dw, -1);
+  if (ceiling - 2 * dw >= goal[0]) hold(ceiling - dw, +1);
+  return held;
+}
 
-std::optional<ExtractedTable> extract_table(const Synthesis& synthesis, const LevelSets& levels,
-                                            const ExtractOptions& options) {
+/// Greedy longest runs; at each change, the longest run whose blend with the
+/// previous command serves the measurements around the change. Counts the
+/// pieces no run serves and the blends not confirmed into `out`.
+std::vector<Run> greedy_runs(const Synthesis& synthesis, Extractor& x, const std::vector<int>& held, double blend,
+                             ExtractedTable& out) {
   const WindowModel& model = synthesis.model();
   const auto& pieces = synthesis.pieces();
   const int n = static_cast<int>(pieces.size());
-  const double blend = options.blend_width > 0.0 ? options.blend_width : 0.25 * (pieces.front().hi - pieces.front().lo);
-  Extractor x(synthesis, levels);
-  ExtractedTable out{ControllerTable({0.0, 1.0}, {0.0, 0.0}, {0.0, 0.0}), 0, 0, 0};
-
-  // Pieces held at an end of their push-offs: -1 the low end, +1 the high end.
-  std::vector<int> held(pieces.size(), 0);
-  if (options.attain_from) {
-    const double dw = model.config().disturbance.speed, piece = pieces.front().hi - pieces.front().lo;
-    const SynthesisOptions& so = synthesis.options();
-    const Range& goal = synthesis.goal();
-    const auto hold = [&](double measured, int end) {
-      for (std::size_t j = 0; j < pieces.size(); ++j) {
-        if (pieces[j].lo <= measured && measured < pieces[j].hi && held[j] == 0) held[j] = end;
-      }
-    };
-    const double floor = goal[0] + so.ring_margin + so.entry_inset[0] + 2 * piece;
-    const double ceiling = goal[1] - so.ring_margin - so.entry_inset[1] - 2 * piece;
-    hold(*options.attain_from + dw, -1);  // its window starts at the target
-    hold(*options.attain_from - dw, +1);  // ... ends at it
-    if (floor + 2 * dw <= goal[1]) hold(floor + dw, -1);
-    if (ceiling - 2 * dw >= goal[0]) hold(ceiling - dw, +1);
-  }
   const auto next_held = [&](int from) {
     int j = from;
     while (j < n && held[static_cast<std::size_t>(j)] == 0) ++j;
     return j;
   };
-
-  // Greedy longest runs; at each change, the longest run whose blend with the
-  // previous command serves the measurements around the change.
   std::vector<Run> runs;
   for (int first = 0; first < n;) {
     const int hold = held[static_cast<std::size_t>(first)];
@@ -172,47 +172,76 @@ std::optional<ExtractedTable> extract_table(const Synthesis& synthesis, const Le
     runs.push_back(chosen);
     first = chosen.end;
   }
-  out.runs = static_cast<int>(runs.size());
+  return runs;
+}
 
-  // Nodes: each run's command at both of its ends, the change between runs
-  // over `blend` around the pieces' common edge.
+/// A table's nodes: speeds, commands, and whether a node must stay.
+struct Nodes {
   std::vector<double> y;
   std::vector<Control<double>> u;
-  std::vector<char> kept;  // nodes of held pieces stay
+  std::vector<char> kept;  ///< nodes of held pieces stay
+  void push(double at, const Control<double>& c, char keep) {
+    y.push_back(at);
+    u.push_back(c);
+    kept.push_back(keep);
+  }
+  void erase(std::size_t i) {
+    const auto at = static_cast<std::ptrdiff_t>(i);
+    y.erase(y.begin() + at);
+    u.erase(u.begin() + at);
+    kept.erase(kept.begin() + at);
+  }
+};
+
+/// Each run's command at both of its ends, the change between runs over
+/// `blend` around the pieces' common edge; then the nodes whose neighbours'
+/// blend serves every measurement between them removed.
+Nodes run_nodes(const Synthesis& synthesis, Extractor& x, const std::vector<Run>& runs, const std::vector<int>& held,
+                double blend) {
+  const WindowModel& model = synthesis.model();
+  const auto& pieces = synthesis.pieces();
   const double smax = model.config().limits.speed_max;
+  Nodes nodes;
   for (std::size_t r = 0; r < runs.size(); ++r) {
     const Control<double> c = runs[r].control(model);
     const double start = r == 0 ? 0.0 : pieces[static_cast<std::size_t>(runs[r].first)].lo + 0.5 * blend;
     const double end = r + 1 == runs.size() ? smax : pieces[static_cast<std::size_t>(runs[r].end)].lo - 0.5 * blend;
     const char keep = held[static_cast<std::size_t>(runs[r].first)] != 0;
-    y.push_back(start);
-    u.push_back(c);
-    kept.push_back(keep);
-    if (end > start) {
-      y.push_back(end);
-      u.push_back(c);
-      kept.push_back(keep);
-    }
+    nodes.push(start, c, keep);
+    if (end > start) nodes.push(end, c, keep);
   }
-  // Remove nodes whose neighbours' blend serves every measurement between them.
   for (bool removed = true; removed;) {
     removed = false;
-    for (std::size_t i = 1; i + 1 < y.size(); ++i) {
-      if (!kept[i] && x.segment_serves(y, u, i - 1, i + 1)) {
-        y.erase(y.begin() + static_cast<std::ptrdiff_t>(i));
-        u.erase(u.begin() + static_cast<std::ptrdiff_t>(i));
-        kept.erase(kept.begin() + static_cast<std::ptrdiff_t>(i));
+    for (std::size_t i = 1; i + 1 < nodes.y.size(); ++i) {
+      if (!nodes.kept[i] && x.segment_serves(nodes.y, nodes.u, i - 1, i + 1)) {
+        nodes.erase(i);
         removed = true;
       }
     }
   }
-  if (static_cast<int>(y.size()) > options.max_nodes) return std::nullopt;
+  return nodes;
+}
+
+}  // namespace
+
+std::optional<ExtractedTable> extract_table(const Synthesis& synthesis, const LevelSets& levels,
+                                            const ExtractOptions& options) {
+  const WindowModel& model = synthesis.model();
+  const auto& pieces = synthesis.pieces();
+  const double blend = options.blend_width > 0.0 ? options.blend_width : 0.25 * (pieces.front().hi - pieces.front().lo);
+  Extractor x(synthesis, levels);
+  ExtractedTable out{ControllerTable({0.0, 1.0}, {0.0, 0.0}, {0.0, 0.0}), 0, 0, 0};
+  const std::vector<int> held = held_pieces(synthesis, options);
+  const std::vector<Run> runs = greedy_runs(synthesis, x, held, blend, out);
+  out.runs = static_cast<int>(runs.size());
+  const Nodes nodes = run_nodes(synthesis, x, runs, held, blend);
+  if (static_cast<int>(nodes.y.size()) > options.max_nodes) return std::nullopt;
   std::vector<double> p, phi;
-  for (const Control<double>& c : u) {
+  for (const Control<double>& c : nodes.u) {
     p.push_back(std::clamp(c.push_off, 0.0, model.config().limits.push_off_max));
     phi.push_back(std::clamp(c.step_angle, 0.0, model.config().limits.step_angle_max));
   }
-  out.table = ControllerTable(y, p, phi, "extracted table");
+  out.table = ControllerTable(nodes.y, p, phi, "extracted table");
   return out;
 }
 
