@@ -807,166 +807,231 @@ int run_compare(const Config& config, const Args& a) {
   return 0;
 }
 
+/// What the subcommands' options share: whole-number ranges, the seed
+/// check, and the positional and --time-limit arguments.
+struct OptionKit {
+  Args& a;
+  // Whole-number ranges that print as such (CLI11's own print DBL_MAX in full).
+  const CLI::Range non_negative = CLI::Range(0, std::numeric_limits<int>::max());
+  const CLI::Range positive = CLI::Range(1, std::numeric_limits<int>::max());
+  // More threads than this only cost memory and start-up (results never depend on the count).
+  const CLI::Range threads = CLI::Range(0, ipwalk::detail::kMaxThreads);
+  // Seeds are unsigned 64-bit: "-1" would wrap silently.
+  const CLI::Validator seed = CLI::Validator(
+      [](std::string& text) { return text.rfind('-', 0) == 0 ? "must be a non-negative integer, got " + text : std::string(); },
+      "SEED");
+  const std::string certifying = " in all: a controller whose certificate is not finished by then is not certified";
+
+  void config(CLI::App* cmd) const {
+    cmd->add_option("config", a.config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
+  }
+  void table(CLI::App* cmd) const {
+    cmd->add_option("table", a.table_path, "controller table (.csv, .json, .mat)")->required()->check(CLI::ExistingFile);
+  }
+  /// --time-limit: seconds, 0 = none; `what` says what is left unknown past it.
+  void time_limit(CLI::App* cmd, double& seconds, const std::string& what) const {
+    cmd->add_option("--time-limit", seconds, "stop after this many seconds" + what + " (0 = none)")
+        ->check(CLI::Range(0.0, Deadline::kMaxSeconds));
+  }
+};
+
+/// The subcommands, once added.
+struct Commands {
+  CLI::App *verify = nullptr, *simulate = nullptr, *design = nullptr, *limits = nullptr, *family = nullptr,
+           *nlp = nullptr, *check = nullptr, *plot = nullptr, *compare = nullptr, *markov = nullptr,
+           *robust = nullptr;
+};
+
+/// verify and simulate: the commands that take one table.
+void add_table_commands(CLI::App& app, const OptionKit& k, Commands& c) {
+  c.verify = app.add_subcommand("verify", "Prove a controller table fall-free over D, or refute it");
+  k.config(c.verify);
+  k.table(c.verify);
+  c.verify->add_option("--target", k.a.target,
+                         "target speed w*, rad/s (for .mat: also picks the nearest column; default: the target a "
+                         "design .json carries)");
+  c.verify->add_option("--cells", k.a.cells, "true-speed cells (default: the config's verify.cells)")->check(k.positive);
+  c.verify->add_option("--seed", k.a.verify.seed, "seed of the counterexample search")->check(k.seed);
+  c.verify->add_option("--threads", k.a.verify.threads, "threads (0 = all cores)")->check(k.threads);
+  c.verify->add_option("--json", k.a.json_path, "write the report as JSON");
+  k.time_limit(c.verify, k.a.verify.time_limit, ", leaving the cells not yet analysed unknown");
+
+  c.simulate = app.add_subcommand("simulate", "The paper's Monte Carlo test of a controller table");
+  k.config(c.simulate);
+  k.table(c.simulate);
+  c.simulate->add_option("--runs", k.a.simulate.runs, "simulations")->check(k.non_negative);
+  c.simulate->add_option("--steps", k.a.simulate.steps, "steps per simulation")->check(k.non_negative);
+  c.simulate->add_option("--seed", k.a.simulate.seed, "master seed")->check(k.seed);
+  c.simulate->add_option("--threads", k.a.simulate.threads, "threads (0 = all cores)")->check(k.threads);
+  c.simulate->add_option("--target", k.a.target, "for .mat tables: the wTarget column nearest to this");
+  k.time_limit(c.simulate, k.a.simulate.time_limit, "; runs not started are not run, exit 1");
+  c.simulate->add_option("--json", k.a.json_path, "write the report as JSON");
+
+}
+
+/// design, limits, family, nlp and paper-check: the commands that design
+/// tables (or bound what any design can do), and the paper's own check.
+void add_design_commands(CLI::App& app, const OptionKit& k, Commands& c) {
+  c.design = app.add_subcommand("design", "Design certified controllers with the reachability engine");
+  k.config(c.design);
+  c.design->add_option("--out", k.a.out_dir, "output folder (default: results)");
+  c.design->add_option("--target", k.a.targets, "target speeds, rad/s (default: the config's)");
+  c.design->add_option("--max-steps", k.a.max_steps,
+                         "export the narrowest certified goal set entered within this many worst-case steps, or 'none' "
+                         "for the narrowest with any finite count (default 3)");
+  c.design->add_option("--max-nodes", k.a.design.max_nodes, "most table nodes (default: the config's engine.max_nodes)")
+      ->check(CLI::Range(4, 100000));
+  c.design->add_flag("--steps-bound", k.a.design.steps_bound,
+                       "also prove the width bound of goal sets entered within each design's worst-case steps (1-11 s a target)");
+  c.design->add_flag("--certify-front", k.a.design.certify_front,
+                       "also build and certify a table for every point of the width-steps front (slower)");
+  c.design->add_option("--threads", k.a.design.threads, "threads (0 = all cores)")->check(k.threads);
+  c.design->add_option("--format", k.a.format, "also write the tables as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
+  k.time_limit(c.design, k.a.design.time_limit, k.certifying);
+
+  c.limits = app.add_subcommand(
+      "limits", "Proved lower bounds on the goal set any static feedback can hold, and certified upper bounds");
+  k.config(c.limits);
+  c.limits->add_option("--target", k.a.targets, "target speeds, rad/s (default: the config's)");
+  c.limits->add_option("--threads", k.a.design.threads, "threads (0 = all cores)")->check(k.threads);
+  c.limits
+      ->add_option("--steps", k.a.limit_steps,
+                   "also prove the width bound of goal sets every speed enters within K worst-case steps (10-40 s)")
+      ->check(CLI::Range(1, 20));
+  c.limits->add_option("--json", k.a.json_path, "write the bounds as JSON");
+  k.time_limit(c.limits, k.a.design.time_limit, k.certifying);
+
+  c.family = app.add_subcommand("family", "A certified family of controllers and the proved switching matrix");
+  k.config(c.family);
+  c.family->add_option("--targets", k.a.target_range, "LO:HI:N: N targets from LO to HI, rad/s")->required();
+  c.family->add_option("--max-steps", k.a.max_steps, "each member: the narrowest goal set within K worst-case steps, or 'none'");
+  c.family->add_option("--out", k.a.out_dir, "output folder (default: results-family)");
+  c.family->add_option("--format", k.a.format, "also write the family as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
+  c.family->add_option("--threads", k.a.design.threads, "threads (0 = all cores)")->check(k.threads);
+  k.time_limit(c.family, k.a.design.time_limit, k.certifying);
+
+  c.nlp = app.add_subcommand("nlp", "The paper's NLP design (Ipopt), one table per target");
+  k.config(c.nlp);
+  c.nlp->add_option("--out", k.a.out_dir, "output folder (default: results-nlp)");
+  c.nlp->add_option("--points", k.a.points, "evenly spaced table speeds (default: the config's table_points)")->check(CLI::Range(2, 100000));
+  c.nlp->add_option("--format", k.a.format, "also write the tables as: csv (always), mat (one file, the paper's layout)")
+      ->check(CLI::IsMember({"csv", "mat"}));
+  c.nlp->add_option("--processes", k.a.nlp.processes, "worker processes (0 = one per core; MUMPS is not thread-safe)")
+      ->check(k.threads);
+  k.time_limit(c.nlp, k.a.time_limit, " in all; points not started are not solved");
+
+  c.check = app.add_subcommand("paper-check", "The paper's own (sampling) verification of a table's grid points");
+  k.config(c.check);
+  k.table(c.check);
+  c.check->add_option("--target", k.a.target, "target speed w*, rad/s (default: the target the table carries)");
+  c.check->add_option("--json", k.a.json_path, "write the result as JSON");
+
+}
+
+/// compare, markov and robustness: the studies of several tables or scales.
+void add_study_commands(CLI::App& app, const OptionKit& k, Commands& c) {
+  c.compare = app.add_subcommand("compare", "Engine vs the paper's NLP on the same measure");
+  k.config(c.compare);
+  c.compare->add_option("--json", k.a.json_path, "write the comparison as JSON");
+  c.compare->add_option("--runs", k.a.compare.simulate.runs, "Monte Carlo runs")->check(k.non_negative);
+  c.compare->add_option("--steps", k.a.compare.simulate.steps, "steps per run")->check(k.non_negative);
+  c.compare->add_option("--seed", k.a.compare.simulate.seed, "Monte Carlo seed")->check(k.seed);
+  c.compare->add_option("--table", k.a.extra_table, "a third table to compare (.csv, .json, .mat)")->check(CLI::ExistingFile);
+  c.compare->add_option("--threads", k.a.compare.threads, "threads (0 = all cores)")->check(k.threads);
+  c.compare->add_option("--markov-bins", k.a.compare.markov_bins,
+                          "bins of the proved fall-rate bounds (interval Markov chain; 0 = none)")->check(CLI::Range(0, 100000));
+  k.time_limit(c.compare, k.a.compare.time_limit, " in all; what was not finished is unknown: not certified, not solved, not run");
+
+  c.markov = app.add_subcommand("markov", "Proved bounds on the fall rate from an interval Markov chain");
+  k.config(c.markov);
+  k.table(c.markov);
+  c.markov->add_option("--target", k.a.target, "target speed, rad/s (the goal set; .mat: the column)");
+  c.markov->add_option("--bins", k.a.bins, "true-speed bins (default 2000)");
+  c.markov->add_option("--scale", k.a.scale, "multiply every half-width of D by this (default 1)");
+  c.markov->add_option("--distribution", k.a.distribution, "paper (dl once per run) or uniform (every error every step)");
+  c.markov->add_option("--threads", k.a.markov.threads, "threads (0 = all cores)")->check(k.threads);
+  c.markov->add_option("--speed-pieces", k.a.markov.speed_error_pieces, "pieces of the speed error dw per bin (default 8)");
+  c.markov->add_option("--angle-pieces", k.a.markov.angle_error_pieces, "pieces of the angle error dphi (default 6)");
+  c.markov->add_option("--leg-pieces", k.a.markov.leg_pieces, "leg-length strata (paper) or pieces (uniform) (default 4)");
+  c.markov->add_option("--push-pieces", k.a.markov.push_error_pieces, "grid of the push-off error dp (default 12)");
+  c.markov->add_option("--refine-depth", k.a.markov.refine_depth, "halvings of undecided sub-boxes (default 3)");
+  c.markov->add_option("--json", k.a.json_path, "write the bounds as JSON");
+  k.time_limit(c.markov, k.a.markov.time_limit, "; an unfinished chain has unknown bounds, exit 1");
+
+  c.robust = app.add_subcommand(
+      "robustness", "Fall-rate bounds against the disturbance scale, and the largest certified scale per target");
+  k.config(c.robust);
+  c.robust->add_option("tables", k.a.tables, "controller tables (.csv, .json, .mat)")->required()->check(CLI::ExistingFile);
+  c.robust->add_option("--scales", k.a.scales, "LO:HI:N scales of D (default 1:3:21)");
+  c.robust->add_option("--bins", k.a.robust_bins, "true-speed bins of each chain (default 500)");
+  c.robust->add_option("--distribution", k.a.distribution, "paper or uniform");
+  c.robust->add_option("--target", k.a.targets, "targets of the largest certified scale (default: the config's)");
+  c.robust->add_option("--out", k.a.robust_out, "write the certified controller at each largest scale here (.csv)");
+  c.robust->add_option("--json", k.a.json_path, "write the curves as JSON");
+  k.time_limit(c.robust, k.a.time_limit, " in all; unfinished points have unknown bounds and targets an unknown scale");
+
+}
+
+/// False (after saying so on stderr) if argv[1] names no command.
+bool known_command(const CLI::App& app, int argc, char** argv) {
+  if (argc < 2 || argv[1][0] == '-') return true;
+  std::string names;
+  bool known = false;
+  for (const CLI::App* cmd : app.get_subcommands([](const CLI::App*) { return true; })) {
+    known = known || cmd->get_name() == argv[1];
+    names += (names.empty() ? "" : ", ") + cmd->get_name();
+  }
+  if (!known) std::cerr << "ipwalk: error: unknown command '" << argv[1] << "' (commands: " << names << ")\n";
+  return known;
+}
+
+/// The parsed command run: its exit code (2 for bad input, 3 for an internal error).
+int run_command(const Commands& c, Args& a) {
+  try {
+    if (c.plot->parsed()) return run_plot(*c.plot);  // needs no config
+    if (!a.json_path.empty()) check_output_file(a.json_path, "--json");
+    const Config config = load_config(a.config_path);
+    TerminalProgress terminal;
+    a.terminal = &terminal;
+    a.verify.progress = a.markov.progress = a.nlp.progress = a.compare.progress = a.simulate.progress =
+        terminal.report();
+    if (c.verify->parsed()) return run_verify(config, a);
+    if (c.simulate->parsed()) return run_simulate(config, a);
+    // Each command its own default folder: nothing overwrites another's files.
+    if (a.out_dir.empty()) a.out_dir = c.family->parsed() ? "results-family" : c.nlp->parsed() ? "results-nlp" : "results";
+    if (c.design->parsed()) return run_design(config, a);
+    if (c.limits->parsed()) return run_limits(config, a);
+    if (c.family->parsed()) return run_family(config, a);
+    if (c.nlp->parsed()) return run_nlp(config, a);
+    if (c.check->parsed()) return run_paper_check(config, a);
+    if (c.compare->parsed()) return run_compare(config, a);
+    if (c.markov->parsed()) return run_markov(config, a);
+    if (c.robust->parsed()) return run_robustness(config, a);
+  } catch (const InputError& e) {
+    std::cerr << "ipwalk: error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "ipwalk: internal error: " << e.what() << "\n";
+    return 3;
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"ipwalk: certified robust speed controllers for inverted-pendulum walking"};
-  // Whole-number ranges that print as such (CLI11's own print DBL_MAX in full).
-  const CLI::Range non_negative(0, std::numeric_limits<int>::max()), positive(1, std::numeric_limits<int>::max());
-  // More threads than this only cost memory and start-up (results never depend on the count).
-  const CLI::Range kThreadRange(0, ipwalk::detail::kMaxThreads);
-  // Seeds are unsigned 64-bit: "-1" would wrap silently.
-  const CLI::Validator kSeed(
-      [](std::string& text) { return text.rfind('-', 0) == 0 ? "must be a non-negative integer, got " + text : std::string(); },
-      "SEED");
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string("ipwalk ") + ipwalk::version);
   app.option_defaults()->always_capture_default();
   Args a;
-  const auto config_arg = [&](CLI::App* cmd) {
-    cmd->add_option("config", a.config_path, "parameter file (YAML)")->required()->check(CLI::ExistingFile);
-  };
-  const auto table_arg = [&](CLI::App* cmd) {
-    cmd->add_option("table", a.table_path, "controller table (.csv, .json, .mat)")->required()->check(CLI::ExistingFile);
-  };
-  // --time-limit: seconds, 0 = none; `what` says what is left unknown past it.
-  const std::string kCertifying = " in all: a controller whose certificate is not finished by then is not certified";
-  const auto time_limit_arg = [&](CLI::App* cmd, double& seconds, const std::string& what) {
-    cmd->add_option("--time-limit", seconds, "stop after this many seconds" + what + " (0 = none)")
-        ->check(CLI::Range(0.0, Deadline::kMaxSeconds));
-  };
-
-  auto* verify_cmd = app.add_subcommand("verify", "Prove a controller table fall-free over D, or refute it");
-  config_arg(verify_cmd);
-  table_arg(verify_cmd);
-  verify_cmd->add_option("--target", a.target,
-                         "target speed w*, rad/s (for .mat: also picks the nearest column; default: the target a "
-                         "design .json carries)");
-  verify_cmd->add_option("--cells", a.cells, "true-speed cells (default: the config's verify.cells)")->check(positive);
-  verify_cmd->add_option("--seed", a.verify.seed, "seed of the counterexample search")->check(kSeed);
-  verify_cmd->add_option("--threads", a.verify.threads, "threads (0 = all cores)")->check(kThreadRange);
-  verify_cmd->add_option("--json", a.json_path, "write the report as JSON");
-  time_limit_arg(verify_cmd, a.verify.time_limit, ", leaving the cells not yet analysed unknown");
-
-  auto* sim_cmd = app.add_subcommand("simulate", "The paper's Monte Carlo test of a controller table");
-  config_arg(sim_cmd);
-  table_arg(sim_cmd);
-  sim_cmd->add_option("--runs", a.simulate.runs, "simulations")->check(non_negative);
-  sim_cmd->add_option("--steps", a.simulate.steps, "steps per simulation")->check(non_negative);
-  sim_cmd->add_option("--seed", a.simulate.seed, "master seed")->check(kSeed);
-  sim_cmd->add_option("--threads", a.simulate.threads, "threads (0 = all cores)")->check(kThreadRange);
-  sim_cmd->add_option("--target", a.target, "for .mat tables: the wTarget column nearest to this");
-  time_limit_arg(sim_cmd, a.simulate.time_limit, "; runs not started are not run, exit 1");
-  sim_cmd->add_option("--json", a.json_path, "write the report as JSON");
-
-  auto* design_cmd = app.add_subcommand("design", "Design certified controllers with the reachability engine");
-  config_arg(design_cmd);
-  design_cmd->add_option("--out", a.out_dir, "output folder (default: results)");
-  design_cmd->add_option("--target", a.targets, "target speeds, rad/s (default: the config's)");
-  design_cmd->add_option("--max-steps", a.max_steps,
-                         "export the narrowest certified goal set entered within this many worst-case steps, or 'none' "
-                         "for the narrowest with any finite count (default 3)");
-  design_cmd->add_option("--max-nodes", a.design.max_nodes, "most table nodes (default: the config's engine.max_nodes)")
-      ->check(CLI::Range(4, 100000));
-  design_cmd->add_flag("--steps-bound", a.design.steps_bound,
-                       "also prove the width bound of goal sets entered within each design's worst-case steps (1-11 s a target)");
-  design_cmd->add_flag("--certify-front", a.design.certify_front,
-                       "also build and certify a table for every point of the width-steps front (slower)");
-  design_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(kThreadRange);
-  design_cmd->add_option("--format", a.format, "also write the tables as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
-  time_limit_arg(design_cmd, a.design.time_limit, kCertifying);
-
-  auto* limits_cmd = app.add_subcommand(
-      "limits", "Proved lower bounds on the goal set any static feedback can hold, and certified upper bounds");
-  config_arg(limits_cmd);
-  limits_cmd->add_option("--target", a.targets, "target speeds, rad/s (default: the config's)");
-  limits_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(kThreadRange);
-  limits_cmd
-      ->add_option("--steps", a.limit_steps,
-                   "also prove the width bound of goal sets every speed enters within K worst-case steps (10-40 s)")
-      ->check(CLI::Range(1, 20));
-  limits_cmd->add_option("--json", a.json_path, "write the bounds as JSON");
-  time_limit_arg(limits_cmd, a.design.time_limit, kCertifying);
-
-  auto* family_cmd = app.add_subcommand("family", "A certified family of controllers and the proved switching matrix");
-  config_arg(family_cmd);
-  family_cmd->add_option("--targets", a.target_range, "LO:HI:N: N targets from LO to HI, rad/s")->required();
-  family_cmd->add_option("--max-steps", a.max_steps, "each member: the narrowest goal set within K worst-case steps, or 'none'");
-  family_cmd->add_option("--out", a.out_dir, "output folder (default: results-family)");
-  family_cmd->add_option("--format", a.format, "also write the family as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
-  family_cmd->add_option("--threads", a.design.threads, "threads (0 = all cores)")->check(kThreadRange);
-  time_limit_arg(family_cmd, a.design.time_limit, kCertifying);
-
-  auto* nlp_cmd = app.add_subcommand("nlp", "The paper's NLP design (Ipopt), one table per target");
-  config_arg(nlp_cmd);
-  nlp_cmd->add_option("--out", a.out_dir, "output folder (default: results-nlp)");
-  nlp_cmd->add_option("--points", a.points, "evenly spaced table speeds (default: the config's table_points)")->check(CLI::Range(2, 100000));
-  nlp_cmd->add_option("--format", a.format, "also write the tables as: csv (always), mat (one file, the paper's layout)")
-      ->check(CLI::IsMember({"csv", "mat"}));
-  nlp_cmd->add_option("--processes", a.nlp.processes, "worker processes (0 = one per core; MUMPS is not thread-safe)")
-      ->check(kThreadRange);
-  time_limit_arg(nlp_cmd, a.time_limit, " in all; points not started are not solved");
-
-  auto* check_cmd = app.add_subcommand("paper-check", "The paper's own (sampling) verification of a table's grid points");
-  config_arg(check_cmd);
-  table_arg(check_cmd);
-  check_cmd->add_option("--target", a.target, "target speed w*, rad/s (default: the target the table carries)");
-  check_cmd->add_option("--json", a.json_path, "write the result as JSON");
-
-  CLI::App* plot_cmd = add_plot_command(app);  // tools/plot_command.cpp
-
-  auto* compare_cmd = app.add_subcommand("compare", "Engine vs the paper's NLP on the same measure");
-  config_arg(compare_cmd);
-  compare_cmd->add_option("--json", a.json_path, "write the comparison as JSON");
-  compare_cmd->add_option("--runs", a.compare.simulate.runs, "Monte Carlo runs")->check(non_negative);
-  compare_cmd->add_option("--steps", a.compare.simulate.steps, "steps per run")->check(non_negative);
-  compare_cmd->add_option("--seed", a.compare.simulate.seed, "Monte Carlo seed")->check(kSeed);
-  compare_cmd->add_option("--table", a.extra_table, "a third table to compare (.csv, .json, .mat)")->check(CLI::ExistingFile);
-  compare_cmd->add_option("--threads", a.compare.threads, "threads (0 = all cores)")->check(kThreadRange);
-  compare_cmd->add_option("--markov-bins", a.compare.markov_bins,
-                          "bins of the proved fall-rate bounds (interval Markov chain; 0 = none)")->check(CLI::Range(0, 100000));
-  time_limit_arg(compare_cmd, a.compare.time_limit, " in all; what was not finished is unknown: not certified, not solved, not run");
-
-  auto* markov_cmd = app.add_subcommand("markov", "Proved bounds on the fall rate from an interval Markov chain");
-  config_arg(markov_cmd);
-  table_arg(markov_cmd);
-  markov_cmd->add_option("--target", a.target, "target speed, rad/s (the goal set; .mat: the column)");
-  markov_cmd->add_option("--bins", a.bins, "true-speed bins (default 2000)");
-  markov_cmd->add_option("--scale", a.scale, "multiply every half-width of D by this (default 1)");
-  markov_cmd->add_option("--distribution", a.distribution, "paper (dl once per run) or uniform (every error every step)");
-  markov_cmd->add_option("--threads", a.markov.threads, "threads (0 = all cores)")->check(kThreadRange);
-  markov_cmd->add_option("--speed-pieces", a.markov.speed_error_pieces, "pieces of the speed error dw per bin (default 8)");
-  markov_cmd->add_option("--angle-pieces", a.markov.angle_error_pieces, "pieces of the angle error dphi (default 6)");
-  markov_cmd->add_option("--leg-pieces", a.markov.leg_pieces, "leg-length strata (paper) or pieces (uniform) (default 4)");
-  markov_cmd->add_option("--push-pieces", a.markov.push_error_pieces, "grid of the push-off error dp (default 12)");
-  markov_cmd->add_option("--refine-depth", a.markov.refine_depth, "halvings of undecided sub-boxes (default 3)");
-  markov_cmd->add_option("--json", a.json_path, "write the bounds as JSON");
-  time_limit_arg(markov_cmd, a.markov.time_limit, "; an unfinished chain has unknown bounds, exit 1");
-
-  auto* robust_cmd = app.add_subcommand(
-      "robustness", "Fall-rate bounds against the disturbance scale, and the largest certified scale per target");
-  config_arg(robust_cmd);
-  robust_cmd->add_option("tables", a.tables, "controller tables (.csv, .json, .mat)")->required()->check(CLI::ExistingFile);
-  robust_cmd->add_option("--scales", a.scales, "LO:HI:N scales of D (default 1:3:21)");
-  robust_cmd->add_option("--bins", a.robust_bins, "true-speed bins of each chain (default 500)");
-  robust_cmd->add_option("--distribution", a.distribution, "paper or uniform");
-  robust_cmd->add_option("--target", a.targets, "targets of the largest certified scale (default: the config's)");
-  robust_cmd->add_option("--out", a.robust_out, "write the certified controller at each largest scale here (.csv)");
-  robust_cmd->add_option("--json", a.json_path, "write the curves as JSON");
-  time_limit_arg(robust_cmd, a.time_limit, " in all; unfinished points have unknown bounds and targets an unknown scale");
-
-  if (argc >= 2 && argv[1][0] != '-') {
-    std::string names;
-    bool known = false;
-    for (const CLI::App* cmd : app.get_subcommands([](CLI::App*) { return true; })) {
-      known = known || cmd->get_name() == argv[1];
-      names += (names.empty() ? "" : ", ") + cmd->get_name();
-    }
-    if (!known) {
-      std::cerr << "ipwalk: error: unknown command '" << argv[1] << "' (commands: " << names << ")\n";
-      return 2;
-    }
-  }
+  const OptionKit kit{a};
+  Commands commands;
+  add_table_commands(app, kit, commands);
+  add_design_commands(app, kit, commands);
+  commands.plot = add_plot_command(app);  // tools/plot_command.cpp
+  add_study_commands(app, kit, commands);
+  if (!known_command(app, argc, argv)) return 2;
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -981,33 +1046,5 @@ int main(int argc, char** argv) {
     if (argc < 2) std::cerr << "  try: ipwalk --help\n";
     return 2;
   }
-
-  try {
-    if (plot_cmd->parsed()) return run_plot(*plot_cmd);  // needs no config
-    if (!a.json_path.empty()) check_output_file(a.json_path, "--json");
-    const Config config = load_config(a.config_path);
-    TerminalProgress terminal;
-    a.terminal = &terminal;
-    a.verify.progress = a.markov.progress = a.nlp.progress = a.compare.progress = a.simulate.progress =
-        terminal.report();
-    if (verify_cmd->parsed()) return run_verify(config, a);
-    if (sim_cmd->parsed()) return run_simulate(config, a);
-    // Each command its own default folder: nothing overwrites another's files.
-    if (a.out_dir.empty()) a.out_dir = family_cmd->parsed() ? "results-family" : nlp_cmd->parsed() ? "results-nlp" : "results";
-    if (design_cmd->parsed()) return run_design(config, a);
-    if (limits_cmd->parsed()) return run_limits(config, a);
-    if (family_cmd->parsed()) return run_family(config, a);
-    if (nlp_cmd->parsed()) return run_nlp(config, a);
-    if (check_cmd->parsed()) return run_paper_check(config, a);
-    if (compare_cmd->parsed()) return run_compare(config, a);
-    if (markov_cmd->parsed()) return run_markov(config, a);
-    if (robust_cmd->parsed()) return run_robustness(config, a);
-  } catch (const InputError& e) {
-    std::cerr << "ipwalk: error: " << e.what() << "\n";
-    return 2;
-  } catch (const std::exception& e) {
-    std::cerr << "ipwalk: internal error: " << e.what() << "\n";
-    return 3;
-  }
-  return 0;
+  return run_command(commands, a);
 }
