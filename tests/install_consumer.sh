@@ -15,7 +15,7 @@ flags="$(PKG_CONFIG_PATH="$pc" pkg-config --cflags --libs ipwalk)"
 echo "pkg-config --cflags --libs ipwalk: $flags"
 # shellcheck disable=SC2086
 c++ -O1 -o "$tmp/consumer_pc" "$src/tests/consumer/main.cpp" $(PKG_CONFIG_PATH="$pc" pkg-config --cflags ipwalk) \
-  $(PKG_CONFIG_PATH="$pc" pkg-config --libs --static ipwalk)
+  $(PKG_CONFIG_PATH="$pc" pkg-config --libs ipwalk)
 "$tmp/consumer_pc" "$src/grids/ranger-paper.yaml"
 test -x "$tmp/prefix/bin/ipwalk"
 "$tmp/prefix/bin/ipwalk" --version

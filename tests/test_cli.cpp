@@ -147,6 +147,26 @@ TEST(Cli, DesignWritesCertifiedTablesTheFrontAndTheBound) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(Cli, FamilyFileDescribesItselfLikeEveryExport) {
+  // A review found family.json without config_file and settings.
+  const auto dir = std::filesystem::temp_directory_path() / ("ipwalk-cli-family-" + std::to_string(::getpid()));
+  const CommandResult r = run("family " + src("grids/ranger-code.yaml") + " --targets 0.6:1.2:2 --max-steps 4 --out " +
+                              dir.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  std::ifstream in(dir / "family.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  for (const char* key : {"format", "format_version", "ipwalk_version", "units", "config", "config_file", "settings"})
+    EXPECT_TRUE(j.contains(key)) << key;
+  EXPECT_EQ(j["config_file"], src("grids/ranger-code.yaml"));
+  EXPECT_EQ(j["settings"]["targets"], "0.6:1.2:2");
+  EXPECT_EQ(j["settings"]["design"]["max_steps"], "4");
+  // The extra keys do not stop the file from being re-proved.
+  const CommandResult again = run("verify " + src("grids/ranger-code.yaml") + " " + (dir / "family.json").string());
+  EXPECT_EQ(again.code, 0) << again.output;
+  EXPECT_NE(again.output.find("CONFIRMED"), std::string::npos) << again.output;
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Cli, TrapsAreClosed) {
   const std::string config = src("grids/ranger-paper.yaml");
   // Two targets that round alike get files of their own.

@@ -640,7 +640,10 @@ int run_family(const Config& config, const Args& a) {
   prepare_out_dir(a.out_dir);
   const Family f = design_family(config, targets, o);
   const std::filesystem::path dir(a.out_dir);
-  write_json((dir / "family.json").string(), to_json(f));
+  nlohmann::json j = to_json(f);
+  j["config_file"] = a.config_path;
+  j["settings"] = {{"targets", a.target_range}, {"design", design_settings(a)}};
+  write_json((dir / "family.json").string(), j);
   write_text((dir / "family.csv").string(), family_to_csv(f));
   write_text((dir / "family-switching.csv").string(), switching_to_csv(f));
   write_text((dir / "family.h").string(), family_to_c_header(f, c_symbol(config.name + "_family")));

@@ -13,7 +13,7 @@ namespace ipwalk {
 
 CLI::App* add_plot_command(CLI::App& app) {
   CLI::App* plot = app.add_subcommand(
-      "plot", "Figures (matplotlib): KIND one of tables, returnmap, verdict, trajectories, front, switching; "
+      "plot", "Figures (matplotlib): KIND one of tables, returnmap, verdict, trajectories, front, switching, robustness; "
               "`ipwalk plot --help` or `ipwalk plot KIND --help` for the arguments");
   plot->prefix_command();  // everything after `plot` goes to the Python module
   plot->set_help_flag();   // ... including --help

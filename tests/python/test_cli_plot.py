@@ -67,3 +67,12 @@ def test_bad_input_exits_2(tmp_path, capsys):
         plot.main(["returnmap", str(CONFIG)])
     assert usage.value.code == 2 and "--out" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_top_level_help_names_every_kind():
+    # A review found `ipwalk --help` without `robustness`.
+    done = run_cli("--help")
+    assert done.returncode == 0, done.stderr
+    line = next(l for l in done.stdout.splitlines() if l.strip().startswith("plot "))
+    listed = line.split("KIND one of", 1)[1].split(";", 1)[0]
+    assert [k.strip() for k in listed.split(",")] == list(plot.KINDS), line
