@@ -3,7 +3,10 @@
 // loaded at the first use.
 #include <dlfcn.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -108,7 +111,80 @@ std::vector<double> mat_field(matvar_t* c, const char* name, const std::string& 
   return std::vector<double>(data, data + count);
 }
 
+/// Deepest C.config nesting read back (the configs ipwalk writes have 2).
+constexpr int kMaxConfigDepth = 8;
+
+/// A MATLAB value as JSON, the inverse of mat_of_json (below) where it can be:
+/// a 1 x 1 struct -> object, a real double 1 x 1 -> number, any other real
+/// double vector -> array (NaN -> null), a char row (bytes, or UTF-16 that is
+/// all ASCII) -> string; null
+/// for anything else, for a value whose data is shorter than its
+/// dimensions, and below kMaxConfigDepth. Only a warning uses it.
+nlohmann::json json_of_mat(matvar_t* v, int depth) {
+  if (!v || depth > kMaxConfigDepth || v->rank != 2 || !v->dims) return nullptr;
+  const std::size_t rows = v->dims[0], cols = v->dims[1], count = rows * cols;
+  if (cols != 0 && count / cols != rows) return nullptr;
+  if (v->class_type == MAT_C_STRUCT) {
+    if (count != 1 || !v->data || v->data_size != sizeof(matvar_t*)) return nullptr;
+    const std::size_t fields = matio().number_of_fields(v);
+    if (fields == 0) return nullptr;
+    char* const* names = matio().field_names(v);
+    if (!names || fields > 64 || v->nbytes < fields * sizeof(matvar_t*)) return nullptr;
+    nlohmann::json out = nlohmann::json::object();
+    for (std::size_t i = 0; i < fields; ++i) {
+      if (!names[i]) return nullptr;
+      nlohmann::json field = json_of_mat(matio().field_by_name(v, names[i], 0), depth + 1);
+      if (!field.is_null()) out[names[i]] = std::move(field);
+    }
+    return out;
+  }
+  if (v->isComplex || std::min(rows, cols) > 1) return nullptr;
+  if (count == 0 && v->class_type == MAT_C_CHAR) return "";
+  if (count == 0 && v->class_type == MAT_C_DOUBLE) return nlohmann::json::array();
+  if (!v->data) return nullptr;
+  if (v->class_type == MAT_C_CHAR) {
+    if (v->data_size == 1 && v->nbytes >= count) return std::string(static_cast<const char*>(v->data), count);
+    // MATLAB saves text as UTF-16: ASCII is read back, anything else left out.
+    if (v->data_size != 2 || v->nbytes < 2 * count) return nullptr;
+    std::string text(count, ' ');
+    for (std::size_t i = 0; i < count; ++i) {
+      std::uint16_t unit = 0;
+      std::memcpy(&unit, static_cast<const char*>(v->data) + 2 * i, 2);
+      if (unit >= 128) return nullptr;
+      text[i] = static_cast<char>(unit);
+    }
+    return text;
+  }
+  if (v->class_type != MAT_C_DOUBLE || v->data_size != sizeof(double) || v->nbytes < count * sizeof(double)) {
+    return nullptr;
+  }
+  const auto* x = static_cast<const double*>(v->data);
+  const auto number = [](double d) { return std::isnan(d) ? nlohmann::json() : nlohmann::json(d); };
+  if (count == 1) return number(x[0]);
+  nlohmann::json out = nlohmann::json::array();
+  for (std::size_t i = 0; i < count; ++i) out.push_back(number(x[i]));
+  return out;
+}
+
 }  // namespace
+
+nlohmann::json mat_round_trip(const nlohmann::json& value) {
+  if (value.is_number() || value.is_string()) return value;
+  if (value.is_array()) {
+    const bool numeric = std::all_of(value.begin(), value.end(), [](const nlohmann::json& x) {
+      return x.is_number() || x.is_null();
+    });
+    if (!numeric) return nullptr;
+    return value.size() == 1 ? value[0] : value;
+  }
+  if (!value.is_object()) return nullptr;
+  nlohmann::json out = nlohmann::json::object();
+  for (auto it = value.begin(); it != value.end(); ++it) {
+    nlohmann::json field = mat_round_trip(it.value());
+    if (!field.is_null()) out[it.key()] = std::move(field);
+  }
+  return out.empty() ? nlohmann::json() : out;
+}
 
 MatTables read_mat(const std::string& path) {
   detail::check_mat_elements(path, read_text(path));
@@ -146,6 +222,7 @@ MatTables read_mat(const std::string& path) {
     for (std::size_t j = 0; j < targets; ++j)
       for (std::size_t i = 0; i < n; ++i) dest[j][i] = m[i + j * n];  // column-major
   }
+  if (matvar_t* config = matio().field_by_name(c.var, "config", 0)) out.config = json_of_mat(config, 0);
   return out;
 }
 
@@ -175,15 +252,20 @@ matvar_t* mat_of_json(const nlohmann::json& j, const std::string& path) {
     return matio().var_create(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, row.data(), 0);
   }
   if (!j.is_object()) return nullptr;
-  std::vector<std::string> names;
-  for (auto it = j.begin(); it != j.end(); ++it) names.push_back(it.key());
-  std::vector<const char*> fields;
-  for (const std::string& n : names) fields.push_back(n.c_str());
-  matvar_t* s = matio().var_create_struct(nullptr, 2, dims, fields.data(), static_cast<unsigned>(fields.size()));
-  if (!s) throw InputError(path + ": cannot build a MATLAB struct");
-  for (const std::string& n : names) {
-    if (matvar_t* v = mat_of_json(j[n], path)) matio().set_field_by_name(s, n.c_str(), 0, v);
+  // Only the fields that have a MATLAB value (none left empty).
+  std::vector<std::pair<const char*, matvar_t*>> children;
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (matvar_t* v = mat_of_json(it.value(), path)) children.emplace_back(it.key().c_str(), v);
   }
+  if (children.empty()) return nullptr;  // a struct of no fields does not read back
+  std::vector<const char*> fields;
+  for (const auto& child : children) fields.push_back(child.first);
+  matvar_t* s = matio().var_create_struct(nullptr, 2, dims, fields.data(), static_cast<unsigned>(fields.size()));
+  if (!s) {
+    for (const auto& child : children) matio().var_free(child.second);
+    throw InputError(path + ": cannot build a MATLAB struct");
+  }
+  for (const auto& [name, v] : children) matio().set_field_by_name(s, name, 0, v);
   return s;
 }
 
@@ -203,10 +285,17 @@ void write_mat(const std::string& path, const MatTables& t) {
   MatFile file{matio().create_ver(path.c_str(), nullptr, MAT_FT_MAT5)};
   if (!file.handle) throw InputError(path + ": cannot create MATLAB file");
   std::vector<const char*> fields = {"wMeasured", "wTarget", "p", "phi"};
-  if (!t.config.is_null()) fields.push_back("config");
-  if (!t.stability.is_null()) fields.push_back("stability");
+  matvar_t* const config = t.config.is_null() ? nullptr : mat_of_json(t.config, path);
+  matvar_t* const stability = t.stability.is_null() ? nullptr : mat_of_json(t.stability, path);
+  if (config) fields.push_back("config");
+  if (stability) fields.push_back("stability");
   std::size_t struct_dims[2] = {1, 1};
   MatVar c{matio().var_create_struct("C", 2, struct_dims, fields.data(), static_cast<unsigned>(fields.size()))};
+  if (!c.var) {
+    for (matvar_t* v : {config, stability})
+      if (v) matio().var_free(v);
+    throw InputError(path + ": cannot build the MATLAB struct C");
+  }
   const auto add = [&](const char* name, std::vector<double> data, std::size_t rows, std::size_t cols) {
     std::size_t dims[2] = {rows, cols};
     // MAT_F_DONT_COPY_DATA would alias our buffer; let matio copy it.
@@ -217,8 +306,8 @@ void write_mat(const std::string& path, const MatTables& t) {
   add("wTarget", t.targets, 1, k);
   add("p", p, n, k);
   add("phi", phi, n, k);
-  if (!t.config.is_null()) matio().set_field_by_name(c.var, "config", 0, mat_of_json(t.config, path));
-  if (!t.stability.is_null()) matio().set_field_by_name(c.var, "stability", 0, mat_of_json(t.stability, path));
+  if (config) matio().set_field_by_name(c.var, "config", 0, config);
+  if (stability) matio().set_field_by_name(c.var, "stability", 0, stability);
   if (matio().var_write(file.handle, c.var, MAT_COMPRESSION_NONE) != 0) throw InputError(path + ": writing struct C failed");
 }
 

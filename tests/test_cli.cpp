@@ -87,6 +87,30 @@ TEST(Cli, ReadsMatlabTablesAndPicksTheNearestTarget) {
   EXPECT_NE(r.output.find("NOT CERTIFIED"), std::string::npos) << r.output;
 }
 
+TEST(Cli, WarnsWhenATableWasDesignedUnderAnotherConfig) {
+  // A review found the warning given for .json tables but not for .mat ones.
+  ipwalk::MatTables t;
+  t.speeds = {0.0, 2.5573423705088847};
+  t.targets = {1.28};
+  t.push_off = {{6.0, 6.0}};
+  t.step_angle = {{0.3, 0.3}};
+  t.config = ipwalk::to_json(ipwalk::load_config(src("grids/ranger-paper.yaml")));
+  const std::string mat = temp("carries-config.mat", "");
+  ipwalk::write_mat(mat, t);
+  const std::string json = temp("carries-config.json", nlohmann::json({{"omega", t.speeds}, {"p", t.push_off[0]},
+                                                                       {"phi", t.step_angle[0]}, {"config", t.config}})
+                                                           .dump());
+  const std::string warning = "was designed under another config than";
+  for (const std::string& table : {mat, json}) {
+    CommandResult r = run("simulate " + src("grids/ranger-paper.yaml") + " " + table + " --runs 5 --steps 5");
+    EXPECT_LE(r.code, 1) << r.output;
+    EXPECT_EQ(r.output.find(warning), std::string::npos) << table << ": " << r.output;
+    r = run("simulate " + src("grids/ranger-code.yaml") + " " + table + " --runs 5 --steps 5");
+    EXPECT_LE(r.code, 1) << r.output;
+    EXPECT_NE(r.output.find(warning), std::string::npos) << table << ": " << r.output;
+  }
+}
+
 TEST(Cli, VerifyTakesTheTargetADesignJsonCarries) {
   const std::string with = temp("with-target.json", R"({"omega": [0, 2.5573423705088847], "p": [6, 6], "phi": [0.3, 0.3], "target": 1.2})");
   CommandResult r = run("verify " + src("grids/ranger-paper.yaml") + " " + with + " --cells 50");

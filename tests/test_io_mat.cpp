@@ -101,6 +101,63 @@ TEST_F(MatFiles, ConfigAndStabilityAreWrittenAsStructs) {
   Mat_Close(mat);
 }
 
+// C.config is read back as what write_mat could keep of it (so that the CLI
+// can warn about a table designed under another config): the whole config
+// exactly, and every shape of value as mat_round_trip says.
+TEST_F(MatFiles, ConfigReadsBackAsItsRoundTrip) {
+  const Config config = load_config(std::string(IPWALK_SOURCE_DIR) + "/grids/ranger-paper.yaml");
+  MatTables t;
+  t.speeds = {0.0, 2.5573423705088847};
+  t.targets = {1.2786711852544423};
+  t.push_off = {{12.0, 0.0}};
+  t.step_angle = {{0.4, 0.2}};
+  t.config = to_json(config);
+  const std::string file = path("config-back.mat");
+  write_mat(file, t);
+  EXPECT_EQ(read_mat(file).config, to_json(config));  // integers come back as doubles: equal in value
+  EXPECT_EQ(mat_round_trip(to_json(config)), to_json(config));
+  t.config = {{"one", {2.5}}, {"empty", nlohmann::json::array()}, {"text", ""}, {"word", "x y"},
+              {"gaps", {1.0, nullptr, 3.0}}, {"flag", true}, {"nothing", nullptr}, {"mixed", {1.0, "a"}},
+              {"nested", {{"deeper", {{"n", 7}}}, {"off", false}}}, {"hollow", nlohmann::json::object()}};
+  write_mat(file, t);
+  const nlohmann::json back = read_mat(file).config;
+  EXPECT_EQ(back, mat_round_trip(t.config)) << back.dump();
+  EXPECT_EQ(back["one"], 2.5);
+  EXPECT_FALSE(back.contains("flag"));
+  EXPECT_FALSE(back.contains("mixed"));
+  EXPECT_EQ(back["gaps"], nlohmann::json({1.0, nullptr, 3.0}));
+  EXPECT_EQ(back["nested"], nlohmann::json({{"deeper", {{"n", 7.0}}}}));
+  EXPECT_FALSE(back.contains("hollow"));
+  // Text as MATLAB saves it (UTF-16) reads back where it is ASCII.
+  {
+    mat_t* mat = Mat_CreateVer(file.c_str(), nullptr, MAT_FT_MAT5);
+    ASSERT_NE(mat, nullptr);
+    const char* fields[] = {"wMeasured", "wTarget", "p", "phi", "config"};
+    std::size_t one[2] = {1, 1}, column[2] = {2, 1};
+    matvar_t* c = Mat_VarCreateStruct("C", 2, one, fields, 5);
+    double speeds[2] = {0.0, 2.5573423705088847}, target = 1.28, p[2] = {6.0, 6.0}, phi[2] = {0.3, 0.3};
+    Mat_VarSetStructFieldByName(c, "wMeasured", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, column, speeds, 0));
+    Mat_VarSetStructFieldByName(c, "wTarget", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, one, &target, 0));
+    Mat_VarSetStructFieldByName(c, "p", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, column, p, 0));
+    Mat_VarSetStructFieldByName(c, "phi", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, column, phi, 0));
+    const char* names[] = {"name", "note"};
+    matvar_t* carried = Mat_VarCreateStruct(nullptr, 2, one, names, 2);
+    std::uint16_t ascii[6] = {'r', 'a', 'n', 'g', 'e', 'r'}, other[2] = {'x', 0x00e9};
+    std::size_t six[2] = {1, 6}, two[2] = {1, 2};
+    Mat_VarSetStructFieldByName(carried, "name", 0, Mat_VarCreate(nullptr, MAT_C_CHAR, MAT_T_UINT16, 2, six, ascii, 0));
+    Mat_VarSetStructFieldByName(carried, "note", 0, Mat_VarCreate(nullptr, MAT_C_CHAR, MAT_T_UINT16, 2, two, other, 0));
+    Mat_VarSetStructFieldByName(c, "config", 0, carried);
+    ASSERT_EQ(Mat_VarWrite(mat, c, MAT_COMPRESSION_NONE), 0);
+    Mat_VarFree(c);
+    Mat_Close(mat);
+    EXPECT_EQ(read_mat(file).config, nlohmann::json({{"name", "ranger"}})) << read_mat(file).config.dump();
+  }
+  // A file without C.config reads back none.
+  t.config = nullptr;
+  write_mat(file, t);
+  EXPECT_TRUE(read_mat(file).config.is_null());
+}
+
 /// Writes a .mat file with matio directly, to make malformed layouts.
 void write_raw(const std::string& file, const std::vector<std::pair<std::string, std::vector<std::size_t>>>& fields,
                bool as_struct = true) {

@@ -261,7 +261,12 @@ const nlohmann::json& json_of(const Args& a, const std::string& path) {
 /// its end values).
 void warn_about(const Config& config, const Args& a, const ControllerTable& table) {
   const nlohmann::json& j = json_of(a, a.table_path);
-  if (j.is_object() && j.contains("config") && j["config"].is_object() && j["config"] != to_json(config)) {
+  const bool mat = a.table_path.size() >= 4 && a.table_path.compare(a.table_path.size() - 4, 4, ".mat") == 0;
+  // A .mat's C.config reads back as what the file format could keep of it.
+  const nlohmann::json carried = mat ? read_mat(a.table_path).config : j.is_object() && j.contains("config") ? j["config"]
+                                                                                                            : nlohmann::json();
+  const nlohmann::json given = mat ? mat_round_trip(to_json(config)) : to_json(config);
+  if (carried.is_object() && carried != given) {
     std::cerr << "ipwalk: warning: " << a.table_path << " was designed under another config than " << a.config_path
               << "; checking it under " << a.config_path << "\n";
   }

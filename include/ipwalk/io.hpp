@@ -63,13 +63,21 @@ struct MatTables {
   std::vector<std::vector<double>> step_angle;  ///< [target][node]
   /// Written as C.config when not null (the authors' C carries the
   /// parameters): an object becomes a struct, a number a double, an array of
-  /// numbers a row vector, a string a char array. Not read back.
+  /// numbers a row vector, a string a char array. Read back the other way
+  /// (a 1 x 1 double as a number, NaN as null; anything else left out), so a
+  /// value reads back as mat_round_trip(value); null if C has no config.
   nlohmann::json config;
   /// Written as C.stability when not null, the same way (one entry per
   /// target: the goal-set bounds, worst-case steps, how they were found).
   nlohmann::json stability;
 };
 MatTables read_mat(const std::string& path);
+/// What a JSON value reads back as from MatTables::config after write_mat:
+/// objects, numbers and strings as they are, an array of numbers (null: NaN)
+/// as itself or, of one element, as that element; anything else (booleans,
+/// nulls outside arrays, arrays of other things, objects left with nothing)
+/// left out (null).
+nlohmann::json mat_round_trip(const nlohmann::json& value);
 void write_mat(const std::string& path, const MatTables& tables);
 /// Column `target_index` of a MatTables as a controller table.
 ControllerTable mat_column(const MatTables& tables, std::size_t target_index, const std::string& source);
