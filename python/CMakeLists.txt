@@ -39,8 +39,12 @@ target_compile_definitions(ipwalk PRIVATE IPWALK_PYTHON="${Python3_EXECUTABLE}"
                                           IPWALK_PYTHONPATH="${CMAKE_BINARY_DIR}/python")
 add_dependencies(ipwalk ipwalk_python)
 
-install(TARGETS _ipwalk LIBRARY DESTINATION ${Python3_SITEARCH}/ipwalk)
-install(FILES ${IPWALK_PY_SOURCES} DESTINATION ${Python3_SITEARCH}/ipwalk)
+# Under the install prefix, as Debian lays out /usr (a review found the
+# module installed into the system's site-packages whatever the prefix).
+set(IPWALK_INSTALL_PYTHONDIR "lib/python3/dist-packages" CACHE STRING
+    "where the Python module is installed, relative to the install prefix")
+install(TARGETS _ipwalk LIBRARY DESTINATION ${IPWALK_INSTALL_PYTHONDIR}/ipwalk)
+install(FILES ${IPWALK_PY_SOURCES} DESTINATION ${IPWALK_INSTALL_PYTHONDIR}/ipwalk)
 
 # A module built with the sanitizers cannot load into an uninstrumented
 # python3 (the ASan runtime must come first): the Python tests run in the

@@ -77,13 +77,15 @@ std::optional<GoalChoice> choose(const WindowModel& model, double target, const 
 }
 
 /// The certified front points (`--certify-front`): each goal of the front
-/// built into a table and verified without counterexample search.
-void certify_front(const Config& config, const WindowModel& model, const FrontOptions& fo, double target,
+/// built into a table and verified without counterexample search. False if
+/// the time limit stopped it before a point (once a point is started, the
+/// design goes on after it, as far as the next check).
+bool certify_front(const Config& config, const WindowModel& model, const FrontOptions& fo, double target,
                    int max_nodes, const VerifyOptions& verify_options, std::vector<FrontPoint>& front) {
   VerifyOptions quick = verify_options;
   quick.search = false;
   for (FrontPoint& p : front) {
-    if (Clock::now() > verify_options.deadline) return;
+    if (Clock::now() > verify_options.deadline) return false;
     const DesignedController c = certify_goal(config, model, fo, target, p.goal_set, true, max_nodes, quick);
     p.certified = c.table && c.certificate.certified;
     if (p.certified) {
@@ -91,6 +93,7 @@ void certify_front(const Config& config, const WindowModel& model, const FrontOp
       p.certified_max_steps = c.certificate.max_steps_to_goal;
     }
   }
+  return true;
 }
 
 /// What a certificate teaches: how far inside the asked goal the certified
@@ -197,10 +200,10 @@ DesignedController design_target(const Config& config, const WindowModel& model,
     p.width = width_of(g.goal);
   }
   if (late()) return stop(out, late_note, true);
-  if (options.certify_front) {
-    certify_front(config, model, fo, target, options.max_nodes.value_or(config.engine.max_nodes), verify_options,
-                  out.front);
-    if (late()) return stop(out, late_note, true);
+  if (options.certify_front && !certify_front(config, model, fo, target,
+                                              options.max_nodes.value_or(config.engine.max_nodes), verify_options,
+                                              out.front)) {
+    return stop(out, late_note, true);
   }
   std::optional<GoalChoice> goal = choose(model, target, out.front, *out.narrowest, options.max_steps, fo);
   if (!goal && !out.front.empty()) {

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -136,7 +137,7 @@ nlohmann::json json_of_mat(matvar_t* v, int depth) {
       nlohmann::json field = json_of_mat(matio().field_by_name(v, names[i], 0), depth + 1);
       if (!field.is_null()) out[names[i]] = std::move(field);
     }
-    return out;
+    return out.empty() ? nlohmann::json() : out;  // as mat_round_trip: nothing readable is nothing
   }
   if (v->isComplex || std::min(rows, cols) > 1) return nullptr;
   if (count == 0 && v->class_type == MAT_C_CHAR) return "";
@@ -231,16 +232,27 @@ namespace {
 /// A JSON value as a MATLAB value: object -> struct, number -> double, array
 /// of numbers (null: NaN) -> row vector, string -> char; null for anything
 /// else (left out).
-matvar_t* mat_of_json(const nlohmann::json& j, const std::string& path) {
+/// A matio variable that is freed unless handed on (release()).
+struct VarFree {
+  void operator()(matvar_t* v) const { matio().var_free(v); }
+};
+using OwnedVar = std::unique_ptr<matvar_t, VarFree>;
+
+OwnedVar made(matvar_t* v, const std::string& path) {
+  if (!v) throw InputError(path + ": cannot build a MATLAB value");
+  return OwnedVar(v);
+}
+
+OwnedVar mat_of_json(const nlohmann::json& j, const std::string& path) {
   std::size_t dims[2] = {1, 1};
   if (j.is_number()) {
     double x = j.get<double>();
-    return matio().var_create(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, &x, 0);
+    return made(matio().var_create(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, &x, 0), path);
   }
   if (j.is_string()) {
     std::string text = j.get<std::string>();
     dims[1] = text.size();
-    return matio().var_create(nullptr, MAT_C_CHAR, MAT_T_UINT8, 2, dims, text.data(), 0);
+    return made(matio().var_create(nullptr, MAT_C_CHAR, MAT_T_UINT8, 2, dims, text.data(), 0), path);
   }
   if (j.is_array()) {
     std::vector<double> row;
@@ -249,23 +261,19 @@ matvar_t* mat_of_json(const nlohmann::json& j, const std::string& path) {
       row.push_back(x.is_number() ? x.get<double>() : std::numeric_limits<double>::quiet_NaN());
     }
     dims[1] = row.size();
-    return matio().var_create(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, row.data(), 0);
+    return made(matio().var_create(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, row.data(), 0), path);
   }
   if (!j.is_object()) return nullptr;
   // Only the fields that have a MATLAB value (none left empty).
-  std::vector<std::pair<const char*, matvar_t*>> children;
+  std::vector<std::pair<const char*, OwnedVar>> children;
   for (auto it = j.begin(); it != j.end(); ++it) {
-    if (matvar_t* v = mat_of_json(it.value(), path)) children.emplace_back(it.key().c_str(), v);
+    if (OwnedVar v = mat_of_json(it.value(), path)) children.emplace_back(it.key().c_str(), std::move(v));
   }
   if (children.empty()) return nullptr;  // a struct of no fields does not read back
   std::vector<const char*> fields;
   for (const auto& child : children) fields.push_back(child.first);
-  matvar_t* s = matio().var_create_struct(nullptr, 2, dims, fields.data(), static_cast<unsigned>(fields.size()));
-  if (!s) {
-    for (const auto& child : children) matio().var_free(child.second);
-    throw InputError(path + ": cannot build a MATLAB struct");
-  }
-  for (const auto& [name, v] : children) matio().set_field_by_name(s, name, 0, v);
+  OwnedVar s = made(matio().var_create_struct(nullptr, 2, dims, fields.data(), static_cast<unsigned>(fields.size())), path);
+  for (auto& [name, v] : children) matio().set_field_by_name(s.get(), name, 0, v.release());
   return s;
 }
 
@@ -285,17 +293,13 @@ void write_mat(const std::string& path, const MatTables& t) {
   MatFile file{matio().create_ver(path.c_str(), nullptr, MAT_FT_MAT5)};
   if (!file.handle) throw InputError(path + ": cannot create MATLAB file");
   std::vector<const char*> fields = {"wMeasured", "wTarget", "p", "phi"};
-  matvar_t* const config = t.config.is_null() ? nullptr : mat_of_json(t.config, path);
-  matvar_t* const stability = t.stability.is_null() ? nullptr : mat_of_json(t.stability, path);
+  OwnedVar config = t.config.is_null() ? nullptr : mat_of_json(t.config, path);
+  OwnedVar stability = t.stability.is_null() ? nullptr : mat_of_json(t.stability, path);
   if (config) fields.push_back("config");
   if (stability) fields.push_back("stability");
   std::size_t struct_dims[2] = {1, 1};
   MatVar c{matio().var_create_struct("C", 2, struct_dims, fields.data(), static_cast<unsigned>(fields.size()))};
-  if (!c.var) {
-    for (matvar_t* v : {config, stability})
-      if (v) matio().var_free(v);
-    throw InputError(path + ": cannot build the MATLAB struct C");
-  }
+  if (!c.var) throw InputError(path + ": cannot build the MATLAB struct C");
   const auto add = [&](const char* name, std::vector<double> data, std::size_t rows, std::size_t cols) {
     std::size_t dims[2] = {rows, cols};
     // MAT_F_DONT_COPY_DATA would alias our buffer; let matio copy it.
@@ -306,8 +310,8 @@ void write_mat(const std::string& path, const MatTables& t) {
   add("wTarget", t.targets, 1, k);
   add("p", p, n, k);
   add("phi", phi, n, k);
-  if (config) matio().set_field_by_name(c.var, "config", 0, config);
-  if (stability) matio().set_field_by_name(c.var, "stability", 0, stability);
+  if (config) matio().set_field_by_name(c.var, "config", 0, config.release());
+  if (stability) matio().set_field_by_name(c.var, "stability", 0, stability.release());
   if (matio().var_write(file.handle, c.var, MAT_COMPRESSION_NONE) != 0) throw InputError(path + ": writing struct C failed");
 }
 

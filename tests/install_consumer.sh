@@ -17,5 +17,10 @@ echo "pkg-config --cflags --libs ipwalk: $flags"
 c++ -O1 -o "$tmp/consumer_pc" "$src/tests/consumer/main.cpp" $(PKG_CONFIG_PATH="$pc" pkg-config --cflags ipwalk) \
   $(PKG_CONFIG_PATH="$pc" pkg-config --libs ipwalk)
 "$tmp/consumer_pc" "$src/grids/ranger-paper.yaml"
+# The Python module (where it is built) goes under the prefix too, not into
+# the system's site-packages.
+if [ -d "$build/python/ipwalk" ]; then
+  ls "$tmp/prefix/lib/python3/dist-packages/ipwalk/__init__.py" "$tmp/prefix/lib/python3/dist-packages/ipwalk/"_ipwalk*.so
+fi
 test -x "$tmp/prefix/bin/ipwalk"
 "$tmp/prefix/bin/ipwalk" --version
