@@ -101,6 +101,25 @@ TEST_F(MatFiles, ConfigAndStabilityAreWrittenAsStructs) {
   Mat_Close(mat);
 }
 
+/// A one-column table written with matio itself, its C.config the given
+/// value (taken over and freed).
+void write_with_config(const std::string& file, matvar_t* config) {
+  mat_t* mat = Mat_CreateVer(file.c_str(), nullptr, MAT_FT_MAT5);
+  ASSERT_NE(mat, nullptr);
+  const char* fields[] = {"wMeasured", "wTarget", "p", "phi", "config"};
+  std::size_t one[2] = {1, 1}, column[2] = {2, 1};
+  matvar_t* c = Mat_VarCreateStruct("C", 2, one, fields, 5);
+  double speeds[2] = {0.0, 2.5573423705088847}, target = 1.28, p[2] = {6.0, 6.0}, phi[2] = {0.3, 0.3};
+  Mat_VarSetStructFieldByName(c, "wMeasured", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, column, speeds, 0));
+  Mat_VarSetStructFieldByName(c, "wTarget", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, one, &target, 0));
+  Mat_VarSetStructFieldByName(c, "p", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, column, p, 0));
+  Mat_VarSetStructFieldByName(c, "phi", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, column, phi, 0));
+  Mat_VarSetStructFieldByName(c, "config", 0, config);
+  EXPECT_EQ(Mat_VarWrite(mat, c, MAT_COMPRESSION_NONE), 0);
+  Mat_VarFree(c);
+  Mat_Close(mat);
+}
+
 // C.config is read back as what write_mat could keep of it (so that the CLI
 // can warn about a table designed under another config): the whole config
 // exactly, and every shape of value as mat_round_trip says.
@@ -130,49 +149,24 @@ TEST_F(MatFiles, ConfigReadsBackAsItsRoundTrip) {
   EXPECT_FALSE(back.contains("hollow"));
   // Text as MATLAB saves it (UTF-16) reads back where it is ASCII.
   {
-    mat_t* mat = Mat_CreateVer(file.c_str(), nullptr, MAT_FT_MAT5);
-    ASSERT_NE(mat, nullptr);
-    const char* fields[] = {"wMeasured", "wTarget", "p", "phi", "config"};
-    std::size_t one[2] = {1, 1}, column[2] = {2, 1};
-    matvar_t* c = Mat_VarCreateStruct("C", 2, one, fields, 5);
-    double speeds[2] = {0.0, 2.5573423705088847}, target = 1.28, p[2] = {6.0, 6.0}, phi[2] = {0.3, 0.3};
-    Mat_VarSetStructFieldByName(c, "wMeasured", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, column, speeds, 0));
-    Mat_VarSetStructFieldByName(c, "wTarget", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, one, &target, 0));
-    Mat_VarSetStructFieldByName(c, "p", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, column, p, 0));
-    Mat_VarSetStructFieldByName(c, "phi", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, column, phi, 0));
     const char* names[] = {"name", "note"};
+    std::size_t one[2] = {1, 1}, six[2] = {1, 6}, two[2] = {1, 2};
     matvar_t* carried = Mat_VarCreateStruct(nullptr, 2, one, names, 2);
     std::uint16_t ascii[6] = {'r', 'a', 'n', 'g', 'e', 'r'}, other[2] = {'x', 0x00e9};
-    std::size_t six[2] = {1, 6}, two[2] = {1, 2};
     Mat_VarSetStructFieldByName(carried, "name", 0, Mat_VarCreate(nullptr, MAT_C_CHAR, MAT_T_UINT16, 2, six, ascii, 0));
     Mat_VarSetStructFieldByName(carried, "note", 0, Mat_VarCreate(nullptr, MAT_C_CHAR, MAT_T_UINT16, 2, two, other, 0));
-    Mat_VarSetStructFieldByName(c, "config", 0, carried);
-    ASSERT_EQ(Mat_VarWrite(mat, c, MAT_COMPRESSION_NONE), 0);
-    Mat_VarFree(c);
-    Mat_Close(mat);
+    write_with_config(file, carried);
     EXPECT_EQ(read_mat(file).config, nlohmann::json({{"name", "ranger"}})) << read_mat(file).config.dump();
   }
   // A config of nothing ipwalk reads (here an int32) reads back as none, not
   // as {} (which the CLI would take for another config: a review found it).
   {
-    mat_t* mat = Mat_CreateVer(file.c_str(), nullptr, MAT_FT_MAT5);
-    ASSERT_NE(mat, nullptr);
-    const char* fields[] = {"wMeasured", "wTarget", "p", "phi", "config"};
-    std::size_t one[2] = {1, 1}, column[2] = {2, 1};
-    matvar_t* c = Mat_VarCreateStruct("C", 2, one, fields, 5);
-    double speeds[2] = {0.0, 2.5573423705088847}, target = 1.28, p[2] = {6.0, 6.0}, phi[2] = {0.3, 0.3};
-    Mat_VarSetStructFieldByName(c, "wMeasured", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, column, speeds, 0));
-    Mat_VarSetStructFieldByName(c, "wTarget", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, one, &target, 0));
-    Mat_VarSetStructFieldByName(c, "p", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, column, p, 0));
-    Mat_VarSetStructFieldByName(c, "phi", 0, Mat_VarCreate(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, column, phi, 0));
     const char* names[] = {"count"};
+    std::size_t one[2] = {1, 1};
     matvar_t* carried = Mat_VarCreateStruct(nullptr, 2, one, names, 1);
     std::int32_t count = 3;
     Mat_VarSetStructFieldByName(carried, "count", 0, Mat_VarCreate(nullptr, MAT_C_INT32, MAT_T_INT32, 2, one, &count, 0));
-    Mat_VarSetStructFieldByName(c, "config", 0, carried);
-    ASSERT_EQ(Mat_VarWrite(mat, c, MAT_COMPRESSION_NONE), 0);
-    Mat_VarFree(c);
-    Mat_Close(mat);
+    write_with_config(file, carried);
     EXPECT_TRUE(read_mat(file).config.is_null()) << read_mat(file).config.dump();
   }
   // A file without C.config reads back none.
