@@ -9,6 +9,7 @@
 #include <cstring>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -74,22 +75,42 @@ struct MatFile {
     if (handle) matio().close(handle);
   }
 };
-struct MatVar {
-  matvar_t* var = nullptr;
-  ~MatVar() {
-    if (var) matio().var_free(var);
-  }
+/// A matio variable that is freed unless handed on (release()).
+struct VarFree {
+  void operator()(matvar_t* v) const { matio().var_free(v); }
 };
+using OwnedVar = std::unique_ptr<matvar_t, VarFree>;
 
 /// The struct's field table is what Mat_VarGetStructFieldByName walks: check
 /// it before asking (a file cut inside the field names leaves it half-built).
-void check_struct(const matvar_t* c, const std::string& source) {
+/// A 1 x 1 struct of 1 to 64 fields, every name and field slot there.
+bool well_formed_struct(const matvar_t* c) {
   const std::size_t fields = matio().number_of_fields(const_cast<matvar_t*>(c));
   char* const* names = matio().field_names(c);
   bool ok = c->rank == 2 && c->dims && c->dims[0] == 1 && c->dims[1] == 1 && fields >= 1 && fields <= 64 && names &&
             c->data && c->data_size == sizeof(matvar_t*) && c->nbytes >= fields * sizeof(matvar_t*);
   for (std::size_t i = 0; ok && i < fields; ++i) ok = names[i] != nullptr;
-  if (!ok) throw InputError(source + ": variable 'C' is not a well-formed 1 x 1 struct (damaged or truncated file)");
+  return ok;
+}
+
+void check_struct(const matvar_t* c, const std::string& source) {
+  if (!well_formed_struct(c)) {
+    throw InputError(source + ": variable 'C' is not a well-formed 1 x 1 struct (damaged or truncated file)");
+  }
+}
+
+/// A rank-2 array's value count, unless rows x cols overflows.
+std::optional<std::size_t> value_count(const matvar_t* v) {
+  if (v->rank != 2 || !v->dims) return std::nullopt;
+  const std::size_t rows = v->dims[0], cols = v->dims[1], count = rows * cols;
+  if (cols != 0 && count / cols != rows) return std::nullopt;
+  return count;
+}
+
+/// The data holds `count` values of `bytes` each (a short read leaves it
+/// shorter than its dimensions say).
+bool holds(const matvar_t* v, std::size_t count, std::size_t bytes) {
+  return v->data_size >= 0 && static_cast<std::size_t>(v->data_size) == bytes && v->nbytes >= count * bytes;
 }
 
 std::vector<double> mat_field(matvar_t* c, const char* name, const std::string& source, std::size_t* rows,
@@ -101,15 +122,13 @@ std::vector<double> mat_field(matvar_t* c, const char* name, const std::string& 
   }
   *rows = field->dims[0];
   *cols = field->dims[1];
-  // A short read leaves the data shorter than its dimensions say.
-  const std::size_t count = (*rows) * (*cols);
-  if ((*cols != 0 && count / *cols != *rows) || field->data_size != sizeof(double) ||
-      field->nbytes < count * sizeof(double)) {
+  const std::optional<std::size_t> count = value_count(field);
+  if (!count || !holds(field, *count, sizeof(double))) {
     throw InputError(source + ": field 'C." + name + "' holds fewer values than its " + std::to_string(*rows) + " x " +
                      std::to_string(*cols) + " dimensions (damaged or truncated file)");
   }
   const auto* data = static_cast<const double*>(field->data);
-  return std::vector<double>(data, data + count);
+  return std::vector<double>(data, data + *count);
 }
 
 /// Deepest C.config nesting read back (the configs ipwalk writes have 2).
@@ -122,31 +141,29 @@ constexpr int kMaxConfigDepth = 8;
 /// for anything else, for a value whose data is shorter than its
 /// dimensions, and below kMaxConfigDepth. Only a warning uses it.
 nlohmann::json json_of_mat(matvar_t* v, int depth) {
-  if (!v || depth > kMaxConfigDepth || v->rank != 2 || !v->dims) return nullptr;
-  const std::size_t rows = v->dims[0], cols = v->dims[1], count = rows * cols;
-  if (cols != 0 && count / cols != rows) return nullptr;
+  if (!v || depth > kMaxConfigDepth) return nullptr;
+  const std::optional<std::size_t> values = value_count(v);
+  if (!values) return nullptr;
+  const std::size_t count = *values;
   if (v->class_type == MAT_C_STRUCT) {
-    if (count != 1 || !v->data || v->data_size != sizeof(matvar_t*)) return nullptr;
+    if (!well_formed_struct(v)) return nullptr;
     const std::size_t fields = matio().number_of_fields(v);
-    if (fields == 0) return nullptr;
     char* const* names = matio().field_names(v);
-    if (!names || fields > 64 || v->nbytes < fields * sizeof(matvar_t*)) return nullptr;
     nlohmann::json out = nlohmann::json::object();
     for (std::size_t i = 0; i < fields; ++i) {
-      if (!names[i]) return nullptr;
       nlohmann::json field = json_of_mat(matio().field_by_name(v, names[i], 0), depth + 1);
       if (!field.is_null()) out[names[i]] = std::move(field);
     }
     return out.empty() ? nlohmann::json() : out;  // as mat_round_trip: nothing readable is nothing
   }
-  if (v->isComplex || std::min(rows, cols) > 1) return nullptr;
+  if (v->isComplex || std::min(v->dims[0], v->dims[1]) > 1) return nullptr;
   if (count == 0 && v->class_type == MAT_C_CHAR) return "";
   if (count == 0 && v->class_type == MAT_C_DOUBLE) return nlohmann::json::array();
   if (!v->data) return nullptr;
   if (v->class_type == MAT_C_CHAR) {
-    if (v->data_size == 1 && v->nbytes >= count) return std::string(static_cast<const char*>(v->data), count);
+    if (holds(v, count, 1)) return std::string(static_cast<const char*>(v->data), count);
     // MATLAB saves text as UTF-16: ASCII is read back, anything else left out.
-    if (v->data_size != 2 || v->nbytes < 2 * count) return nullptr;
+    if (!holds(v, count, 2)) return nullptr;
     std::string text(count, ' ');
     for (std::size_t i = 0; i < count; ++i) {
       std::uint16_t unit = 0;
@@ -156,9 +173,7 @@ nlohmann::json json_of_mat(matvar_t* v, int depth) {
     }
     return text;
   }
-  if (v->class_type != MAT_C_DOUBLE || v->data_size != sizeof(double) || v->nbytes < count * sizeof(double)) {
-    return nullptr;
-  }
+  if (v->class_type != MAT_C_DOUBLE || !holds(v, count, sizeof(double))) return nullptr;
   const auto* x = static_cast<const double*>(v->data);
   const auto number = [](double d) { return std::isnan(d) ? nlohmann::json() : nlohmann::json(d); };
   if (count == 1) return number(x[0]);
@@ -191,15 +206,15 @@ MatTables read_mat(const std::string& path) {
   detail::check_mat_elements(path, read_text(path));
   MatFile file{matio().open(path.c_str(), MAT_ACC_RDONLY)};
   if (!file.handle) throw InputError(path + ": cannot open as a MATLAB file");
-  MatVar c{matio().var_read(file.handle, "C")};
-  if (!c.var) throw InputError(path + ": no variable 'C' (expected the struct C with wMeasured, wTarget, p, phi)");
-  if (c.var->class_type != MAT_C_STRUCT) throw InputError(path + ": variable 'C' is not a struct");
-  check_struct(c.var, path);
+  const OwnedVar c(matio().var_read(file.handle, "C"));
+  if (!c) throw InputError(path + ": no variable 'C' (expected the struct C with wMeasured, wTarget, p, phi)");
+  if (c->class_type != MAT_C_STRUCT) throw InputError(path + ": variable 'C' is not a struct");
+  check_struct(c.get(), path);
   std::size_t r = 0, k = 0;
   MatTables out;
-  out.speeds = mat_field(c.var, "wMeasured", path, &r, &k);
+  out.speeds = mat_field(c.get(), "wMeasured", path, &r, &k);
   if (std::min(r, k) != 1) throw InputError(path + ": field 'C.wMeasured' must be a vector, got " + std::to_string(r) + " x " + std::to_string(k));
-  out.targets = mat_field(c.var, "wTarget", path, &r, &k);
+  out.targets = mat_field(c.get(), "wTarget", path, &r, &k);
   if (std::min(r, k) != 1) throw InputError(path + ": field 'C.wTarget' must be a vector, got " + std::to_string(r) + " x " + std::to_string(k));
   for (std::size_t j = 0; j < out.targets.size(); ++j) {
     if (!std::isfinite(out.targets[j])) {
@@ -213,7 +228,7 @@ MatTables read_mat(const std::string& path) {
                      std::to_string(kMaxTableRows) + " x " + std::to_string(kMaxTargets) + " are allowed");
   }
   for (const char* name : {"p", "phi"}) {
-    const std::vector<double> m = mat_field(c.var, name, path, &r, &k);
+    const std::vector<double> m = mat_field(c.get(), name, path, &r, &k);
     if (r != n || k != targets) {
       throw InputError(path + ": field 'C." + name + "' must be " + std::to_string(n) + " x " + std::to_string(targets) +
                        " (wMeasured x wTarget), got " + std::to_string(r) + " x " + std::to_string(k));
@@ -223,26 +238,21 @@ MatTables read_mat(const std::string& path) {
     for (std::size_t j = 0; j < targets; ++j)
       for (std::size_t i = 0; i < n; ++i) dest[j][i] = m[i + j * n];  // column-major
   }
-  if (matvar_t* config = matio().field_by_name(c.var, "config", 0)) out.config = json_of_mat(config, 0);
+  if (matvar_t* config = matio().field_by_name(c.get(), "config", 0)) out.config = json_of_mat(config, 0);
   return out;
 }
 
 namespace {
 
-/// A JSON value as a MATLAB value: object -> struct, number -> double, array
-/// of numbers (null: NaN) -> row vector, string -> char; null for anything
-/// else (left out).
-/// A matio variable that is freed unless handed on (release()).
-struct VarFree {
-  void operator()(matvar_t* v) const { matio().var_free(v); }
-};
-using OwnedVar = std::unique_ptr<matvar_t, VarFree>;
-
+/// A variable matio built, owned; InputError naming `path` if it could not.
 OwnedVar made(matvar_t* v, const std::string& path) {
   if (!v) throw InputError(path + ": cannot build a MATLAB value");
   return OwnedVar(v);
 }
 
+/// A JSON value as a MATLAB value: object -> struct, number -> double, array
+/// of numbers (null: NaN) -> row vector, string -> char; null for anything
+/// else (left out), and for an object with nothing left in it.
 OwnedVar mat_of_json(const nlohmann::json& j, const std::string& path) {
   std::size_t dims[2] = {1, 1};
   if (j.is_number()) {
@@ -298,21 +308,21 @@ void write_mat(const std::string& path, const MatTables& t) {
   if (config) fields.push_back("config");
   if (stability) fields.push_back("stability");
   std::size_t struct_dims[2] = {1, 1};
-  MatVar c{matio().var_create_struct("C", 2, struct_dims, fields.data(), static_cast<unsigned>(fields.size()))};
-  if (!c.var) throw InputError(path + ": cannot build the MATLAB struct C");
+  const OwnedVar c =
+      made(matio().var_create_struct("C", 2, struct_dims, fields.data(), static_cast<unsigned>(fields.size())), path);
   const auto add = [&](const char* name, std::vector<double> data, std::size_t rows, std::size_t cols) {
     std::size_t dims[2] = {rows, cols};
     // MAT_F_DONT_COPY_DATA would alias our buffer; let matio copy it.
     matvar_t* v = matio().var_create(nullptr, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, data.data(), 0);
-    matio().set_field_by_name(c.var, name, 0, v);
+    matio().set_field_by_name(c.get(), name, 0, v);
   };
   add("wMeasured", t.speeds, n, 1);
   add("wTarget", t.targets, 1, k);
   add("p", p, n, k);
   add("phi", phi, n, k);
-  if (config) matio().set_field_by_name(c.var, "config", 0, config.release());
-  if (stability) matio().set_field_by_name(c.var, "stability", 0, stability.release());
-  if (matio().var_write(file.handle, c.var, MAT_COMPRESSION_NONE) != 0) throw InputError(path + ": writing struct C failed");
+  if (config) matio().set_field_by_name(c.get(), "config", 0, config.release());
+  if (stability) matio().set_field_by_name(c.get(), "stability", 0, stability.release());
+  if (matio().var_write(file.handle, c.get(), MAT_COMPRESSION_NONE) != 0) throw InputError(path + ": writing struct C failed");
 }
 
 ControllerTable mat_column(const MatTables& t, std::size_t j, const std::string& source) {
