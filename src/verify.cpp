@@ -145,6 +145,11 @@ struct Cells {
   }
 };
 
+using Instant = std::chrono::steady_clock::time_point;
+
+/// The time limit has passed: what is left undone is unknown.
+bool past(Instant deadline) { return std::chrono::steady_clock::now() > deadline; }
+
 /// Splits into `parts` cells every cell at either edge of the goal span and
 /// every cell of the span whose next speeds reach within `reach` of its
 /// edges, and encloses the new ones: the goal set's edges, which cell
@@ -172,17 +177,16 @@ Cells refine_edges(const Cells& cells, CellSpan span, double reach, int parts, c
   detail::parallel_for(fresh.size(), threads, [&](std::size_t i) {
     const std::size_t c = fresh[i];
     // Past the deadline a part keeps its whole cell's enclosure (sound, coarser).
-    if (std::chrono::steady_clock::now() <= deadline) out.enclosures[c] = loop.enclose(out.bounds[c], out.bounds[c + 1]);
+    if (!past(deadline)) out.enclosures[c] = loop.enclose(out.bounds[c], out.bounds[c + 1]);
   });
   return out;
 }
 
 /// Every cell of the uniform grid enclosed (one lane of the speed range per
 /// thread), then the goal set's edges refined to a finer resolution. Cells
-/// left when `late()` are unknown.
-template <typename Late>
+/// left past the deadline are unknown.
 Cells enclose_cells(const Config& config, const ClosedLoop& closed_loop, double target, const VerifyOptions& options,
-                    const Late& late, std::chrono::steady_clock::time_point deadline) {
+                    Instant deadline) {
   Cells cells;
   cells.bounds = CellGrid::uniform(0.0, config.limits.speed_max, options.cells).bounds();
   cells.enclosures.resize(static_cast<std::size_t>(options.cells));
@@ -194,7 +198,7 @@ Cells enclose_cells(const Config& config, const ClosedLoop& closed_loop, double 
   detail::parallel_for(lanes * lane_cells, options.threads, [&](std::size_t item) {
     const std::size_t i = (item % lanes) * lane_cells + item / lanes;
     if (i >= cells.enclosures.size()) return;
-    if (!late()) cells.enclosures[i] = closed_loop.enclose(cells.bounds[i], cells.bounds[i + 1]);  // else unknown
+    if (!past(deadline)) cells.enclosures[i] = closed_loop.enclose(cells.bounds[i], cells.bounds[i + 1]);  // else unknown
     enclosing.done();
   });
   for (int round = 0; round < options.edge_rounds && options.edge_parts > 1; ++round) {
@@ -210,9 +214,8 @@ Cells enclose_cells(const Config& config, const ClosedLoop& closed_loop, double 
 
 /// Each cell's result from its enclosure: safe, or (after a counterexample
 /// search, if asked and in time) fails or unknown; and eq. 17 proved or not.
-template <typename Late>
 std::vector<CellResult> classify_cells(const Config& config, const ControllerTable& table, double target,
-                                       const Cells& cells, const VerifyOptions& options, const Late& late,
+                                       const Cells& cells, const VerifyOptions& options, Instant deadline,
                                        std::vector<std::optional<Counterexample>>& counterexamples) {
   const std::size_t n = cells.enclosures.size();
   std::vector<CellResult> results(n);
@@ -228,7 +231,7 @@ std::vector<CellResult> classify_cells(const Config& config, const ControllerTab
     if (e.fall_free) {
       cell.status = CellStatus::safe;
     } else {
-      if (options.search && !late()) {
+      if (options.search && !past(deadline)) {
         counterexamples[i] =
             find_counterexample(config, table, cell.lo, cell.hi, detail::stream_seed(options.seed, i), options.samples);
       }
@@ -300,22 +303,21 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   const auto start = std::chrono::steady_clock::now();
   const Deadline limit(options.time_limit, "verify");
   const auto deadline = std::min(limit.when(), options.deadline);
-  const auto late = [&] { return std::chrono::steady_clock::now() > deadline; };
   ClosedLoopOptions loop_options = options.closed_loop;
   loop_options.threads = options.threads;
   loop_options.deadline = deadline;
   const ClosedLoop closed_loop(config, table, loop_options);
-  const Cells cells = enclose_cells(config, closed_loop, target, options, late, deadline);
+  const Cells cells = enclose_cells(config, closed_loop, target, options, deadline);
   VerifyReport report;
   report.target = target;
   report.disturbance = config.disturbance;
   std::vector<std::optional<Counterexample>> counterexamples;
-  report.cells = classify_cells(config, table, target, cells, options, late, counterexamples);
+  report.cells = classify_cells(config, table, target, cells, options, deadline, counterexamples);
   for (std::optional<Counterexample>& c : counterexamples) {
     if (c) report.counterexamples.push_back(std::move(*c));
   }
   summarise(config, cells.loop(), report);
-  report.timed_out = late() && !report.certified;  // a certificate left nothing unknown
+  report.timed_out = past(deadline) && !report.certified;  // a certificate left nothing unknown
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;
 }
