@@ -76,16 +76,29 @@ std::optional<GoalChoice> choose(const WindowModel& model, double target, const 
   return best;
 }
 
+/// The time limit has passed: what is left undone is unknown.
+bool past(const VerifyOptions& o) { return Clock::now() > o.deadline; }
+
+/// A design's trial certificates: verified without counterexample search.
+VerifyOptions without_search(VerifyOptions o) {
+  o.search = false;
+  return o;
+}
+
+/// The most table nodes a design may use.
+int max_nodes_of(const Config& config, const DesignOptions& options) {
+  return options.max_nodes.value_or(config.engine.max_nodes);
+}
+
 /// The certified front points (`--certify-front`): each goal of the front
 /// built into a table and verified without counterexample search. False if
 /// the time limit stopped it before a point (once a point is started, the
 /// design goes on after it, as far as the next check).
 bool certify_front(const Config& config, const WindowModel& model, const FrontOptions& fo, double target,
                    int max_nodes, const VerifyOptions& verify_options, std::vector<FrontPoint>& front) {
-  VerifyOptions quick = verify_options;
-  quick.search = false;
+  const VerifyOptions quick = without_search(verify_options);
   for (FrontPoint& p : front) {
-    if (Clock::now() > verify_options.deadline) return false;
+    if (past(verify_options)) return false;
     const DesignedController c = certify_goal(config, model, fo, target, p.goal_set, true, max_nodes, quick);
     p.certified = c.table && c.certificate.certified;
     if (p.certified) {
@@ -122,9 +135,8 @@ std::optional<DesignedController> certify_attempts(const Config& config, const W
                                                    const FrontOptions& fo, double target, std::optional<GoalChoice> goal,
                                                    const DesignedController& engine, const DesignOptions& options,
                                                    const VerifyOptions& verify_options) {
-  const int max_nodes = options.max_nodes.value_or(config.engine.max_nodes);
-  VerifyOptions quick = verify_options;
-  quick.search = false;
+  const int max_nodes = max_nodes_of(config, options);
+  const VerifyOptions quick = without_search(verify_options);
   const auto rank = [](const DesignedController& x) {
     const VerifyReport& r = x.certificate;
     return std::make_tuple(!x.table, !(r.certified && r.max_steps_to_goal), r.max_steps_to_goal.value_or(1 << 20),
@@ -133,7 +145,7 @@ std::optional<DesignedController> certify_attempts(const Config& config, const W
   std::optional<DesignedController> best;
   FrontOptions entering = fo;
   for (int attempt = 0; attempt <= options.attempts && goal; ++attempt) {
-    if (attempt > 0 && Clock::now() > verify_options.deadline) break;  // keep the best so far
+    if (attempt > 0 && past(verify_options)) break;  // keep the best so far
     DesignedController c = certify_goal(config, model, entering, target, goal->goal, true, max_nodes, quick);
     c.name = engine.name;
     c.max_steps = engine.max_steps;
@@ -188,10 +200,10 @@ DesignedController design_target(const Config& config, const WindowModel& model,
     c.seconds = since(start);
     return c;
   };
-  const auto late = [&] { return Clock::now() > verify_options.deadline; };
+  const int max_nodes = max_nodes_of(config, options);
   const char* const late_note = "time limit reached during the design";
   out.narrowest = narrowest_invariant_goal(model, target, fo);
-  if (late()) return stop(out, late_note, true);
+  if (past(verify_options)) return stop(out, late_note, true);
   if (!out.narrowest) return stop(out, "the design engine finds no invariant goal set around the target", false);
   for (const GoalChoice& g : goal_front(model, target, *out.narrowest, options.excesses, fo)) {
     FrontPoint& p = out.front.emplace_back();
@@ -199,10 +211,8 @@ DesignedController design_target(const Config& config, const WindowModel& model,
     p.goal_set = g.goal;
     p.width = width_of(g.goal);
   }
-  if (late()) return stop(out, late_note, true);
-  if (options.certify_front && !certify_front(config, model, fo, target,
-                                              options.max_nodes.value_or(config.engine.max_nodes), verify_options,
-                                              out.front)) {
+  if (past(verify_options)) return stop(out, late_note, true);
+  if (options.certify_front && !certify_front(config, model, fo, target, max_nodes, verify_options, out.front)) {
     return stop(out, late_note, true);
   }
   std::optional<GoalChoice> goal = choose(model, target, out.front, *out.narrowest, options.max_steps, fo);
@@ -215,11 +225,8 @@ DesignedController design_target(const Config& config, const WindowModel& model,
   if (!goal) return stop(out, "the design engine finds no goal set that every speed enters", false);
   std::optional<DesignedController> best =
       certify_attempts(config, model, fo, target, goal, out, options, verify_options);
-  if (!best && late()) return stop(out, late_note, true);
-  if (!best) {
-    const int max_nodes = options.max_nodes.value_or(config.engine.max_nodes);
-    return stop(out, "no table within " + std::to_string(max_nodes) + " nodes", false);
-  }
+  if (!best && past(verify_options)) return stop(out, late_note, true);
+  if (!best) return stop(out, "no table within " + std::to_string(max_nodes) + " nodes", false);
   DesignedController result = std::move(*best);
   if (!result.certificate.certified) {
     result.certificate = verify(config, *result.table, target, verify_options);  // with counterexamples
