@@ -538,15 +538,9 @@ std::optional<LinearRange> parse_linear_range(const std::string& text) {
 }
 
 ControllerTable read_table(const std::string& path, std::optional<double> target) {
-  const auto ends_with = [&](const std::string& suffix) {
-    return path.size() >= suffix.size() && path.compare(path.size() - suffix.size(), suffix.size(), suffix) == 0;
-  };
-  if (ends_with(".mat")) {
-    const MatTables t = read_mat(path);
-    return mat_column(t, mat_target_index(t, target, path), path);
-  }
-  if (ends_with(".json")) return table_from_json_text(read_text(path), path);
-  if (ends_with(".csv")) return table_from_csv(read_text(path), path);
+  if (path.ends_with(".mat")) return mat_table(read_mat(path), target, path);
+  if (path.ends_with(".json")) return table_from_json_text(read_text(path), path);
+  if (path.ends_with(".csv")) return table_from_csv(read_text(path), path);
   throw InputError(path + ": unknown table format (expected .csv, .json or .mat)");
 }
 

@@ -351,4 +351,8 @@ std::size_t mat_target_index(const MatTables& tables, std::optional<double> targ
   return nearest_target(tables.targets, target);
 }
 
+ControllerTable mat_table(const MatTables& tables, std::optional<double> target, const std::string& source) {
+  return mat_column(tables, mat_target_index(tables, target, source), source);
+}
+
 }  // namespace ipwalk

@@ -234,6 +234,7 @@ struct Args {
   double time_limit = 0.0;  ///< nlp and robustness: seconds in all (0: none)
   TerminalProgress* terminal = nullptr;  ///< progress on stderr (a terminal only)
   mutable std::map<std::string, nlohmann::json> parsed_json;  ///< each .json file parsed once (json_of)
+  mutable std::map<std::string, MatTables> parsed_mat;        ///< each .mat file read once (mat_of)
 };
 
 /// Clears the progress line before an answer is printed.
@@ -247,7 +248,7 @@ void progress_done(const Args& a) {
 const nlohmann::json& json_of(const Args& a, const std::string& path) {
   if (const auto known = a.parsed_json.find(path); known != a.parsed_json.end()) return known->second;
   nlohmann::json j;
-  if (path.size() >= 5 && path.compare(path.size() - 5, 5, ".json") == 0) {
+  if (path.ends_with(".json")) {
     std::ifstream in(path, std::ios::binary);
     std::ostringstream text;
     text << in.rdbuf();
@@ -256,14 +257,25 @@ const nlohmann::json& json_of(const Args& a, const std::string& path) {
   return a.parsed_json.emplace(path, std::move(j)).first->second;
 }
 
+/// The tables of a .mat file, read once per command.
+const MatTables& mat_of(const Args& a, const std::string& path) {
+  if (const auto known = a.parsed_mat.find(path); known != a.parsed_mat.end()) return known->second;
+  return a.parsed_mat.emplace(path, read_mat(path)).first->second;
+}
+
+/// read_table, with a .mat read only once per command.
+ControllerTable table_file(const Args& a, const std::string& path, std::optional<double> target) {
+  return path.ends_with(".mat") ? mat_table(mat_of(a, path), target, path) : read_table(path, target);
+}
+
 /// Says on stderr what a user may not expect: a table designed under another
 /// config, or one that does not span [0, speed_max] (the robot then holds
 /// its end values).
 void warn_about(const Config& config, const Args& a, const ControllerTable& table) {
   const nlohmann::json& j = json_of(a, a.table_path);
-  const bool mat = a.table_path.size() >= 4 && a.table_path.compare(a.table_path.size() - 4, 4, ".mat") == 0;
+  const bool mat = a.table_path.ends_with(".mat");
   // A .mat's C.config reads back as what the file format could keep of it.
-  const nlohmann::json carried = mat ? read_mat(a.table_path).config : j.is_object() && j.contains("config") ? j["config"]
+  const nlohmann::json carried = mat ? mat_of(a, a.table_path).config : j.is_object() && j.contains("config") ? j["config"]
                                                                                                             : nlohmann::json();
   const nlohmann::json given = mat ? mat_round_trip(to_json(config)) : to_json(config);
   if (carried.is_object() && carried != given) {
@@ -279,7 +291,7 @@ void warn_about(const Config& config, const Args& a, const ControllerTable& tabl
 
 /// The table file, read and checked against the config's limits.
 ControllerTable checked_table(const Config& config, const Args& a) {
-  ControllerTable table = read_table(a.table_path, a.target);
+  ControllerTable table = table_file(a, a.table_path, a.target);
   table.check_limits(config.limits, a.table_path);
   return table;
 }
@@ -296,8 +308,8 @@ ControllerTable load_table(const Config& config, const Args& a) {
 std::optional<double> target_of(const Args& a, const std::string& table_path) {
   const nlohmann::json& j = json_of(a, table_path);
   if (j.is_object() && j.contains("target") && j["target"].is_number()) return j["target"].get<double>();
-  if (table_path.size() >= 4 && table_path.compare(table_path.size() - 4, 4, ".mat") == 0) {
-    const MatTables t = read_mat(table_path);
+  if (table_path.ends_with(".mat")) {
+    const MatTables& t = mat_of(a, table_path);
     return t.targets[mat_target_index(t, std::nullopt, table_path)];  // several columns: refused, listed
   }
   return std::nullopt;
@@ -798,7 +810,7 @@ int run_compare(const Config& config, const Args& a) {
   // serves every target.
   std::vector<ControllerTable> extra;
   for (std::size_t k = 0; !a.extra_table.empty() && k < config.targets.size(); ++k) {
-    extra.push_back(read_table(a.extra_table, config.targets[k]));
+    extra.push_back(table_file(a, a.extra_table, config.targets[k]));
     extra.back().check_limits(config.limits, a.extra_table);
   }
   const std::vector<TargetComparison> result =

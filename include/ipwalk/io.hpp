@@ -87,6 +87,8 @@ std::size_t nearest_target(const std::vector<double>& targets, std::optional<dou
 /// file of several columns is refused (InputError naming `source` and
 /// listing their targets).
 std::size_t mat_target_index(const MatTables& tables, std::optional<double> target, const std::string& source);
+/// The table of a .mat for `target`: mat_column at mat_target_index.
+ControllerTable mat_table(const MatTables& tables, std::optional<double> target, const std::string& source);
 
 /// Reads a table by file extension: .csv, .json or .mat (for .mat, the column
 /// whose wTarget is nearest to `target`; without a target, a file of several
