@@ -71,6 +71,8 @@ add_library(ipwalk_core
   src/family.cpp
   src/family_export.cpp
   src/markov_chain.cpp
+  src/markov_linear.cpp
+  src/uniform_sum.cpp
   src/markov_solve.cpp
   src/markov.cpp
   src/robustness.cpp

@@ -109,6 +109,14 @@ MarkovDistribution markov_distribution_from_string(std::string_view name) {
   throw InputError("markov: --distribution must be 'paper' or 'uniform', got '" + std::string(name) + "'");
 }
 
+std::string_view to_string(MarkovTransitions t) { return t == MarkovTransitions::linear ? "linear" : "boxes"; }
+
+MarkovTransitions markov_transitions_from_string(std::string_view name) {
+  if (name == "linear") return MarkovTransitions::linear;
+  if (name == "boxes") return MarkovTransitions::boxes;
+  throw InputError("markov: --transitions must be 'linear' or 'boxes', got '" + std::string(name) + "'");
+}
+
 void check(const MarkovOptions& o) {
   if (o.bins <= 0 || o.bins > MarkovOptions::kMaxBins)
     throw InputError("markov: --bins must be an integer in [1, " + std::to_string(MarkovOptions::kMaxBins) + "], got " +
@@ -118,6 +126,11 @@ void check(const MarkovOptions& o) {
                                 {"angle_error_pieces", o.angle_error_pieces}, {"leg_pieces", o.leg_pieces},
                                 {"push_error_pieces", o.push_error_pieces}, {"horizon", o.horizon}})
     if (v < 1 || v > 100000) throw InputError(std::string("markov: ") + name + " must be in [1, 100000], got " + std::to_string(v));
+  for (const auto& [name, v] : {std::pair<const char*, int>{"linear_speed_pieces", o.linear_speed_pieces},
+                                {"linear_angle_pieces", o.linear_angle_pieces}, {"linear_push_pieces", o.linear_push_pieces}})
+    if (v < 1 || v > MarkovOptions::kMaxLinearPieces)
+      throw InputError(std::string("markov: ") + name + " must be in [1, " + std::to_string(MarkovOptions::kMaxLinearPieces) +
+                       "], got " + std::to_string(v));
   if (o.refine_depth < 0 || o.refine_depth > 30)
     throw InputError("markov: refine_depth must be in [0, 30], got " + std::to_string(o.refine_depth));
 }

@@ -4,9 +4,11 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <tuple>
 
 #include "ipwalk/closed_loop.hpp"
 #include "ipwalk/detail/markov_chain.hpp"
+#include "ipwalk/detail/markov_linear.hpp"
 #include "ipwalk/detail/parallel.hpp"
 #include "ipwalk/simulate.hpp"
 
@@ -256,9 +258,9 @@ int bin_of(const std::vector<double>& edges, double x) {
   return std::min(bins - 1, i);
 }
 
-/// Probability mass of a box of errors (rounded down): the product of each
-/// width over the width of D's side; dims of zero half-width count 1.
-double box_mass(const DisturbanceBox& b, const Disturbance& d, bool leg_random) {
+/// Probability of a box of errors, enclosed: the product of each width over
+/// the width of D's side; dims of zero half-width count 1.
+Interval box_share(const DisturbanceBox& b, const Disturbance& d, bool leg_random) {
   Interval m(1.0);
   const auto factor = [&](const Interval& x, double half) {
     if (half > 0.0) m = m * ((Interval(x.upper()) - Interval(x.lower())) / (Interval(2.0) * Interval(half)));
@@ -267,7 +269,12 @@ double box_mass(const DisturbanceBox& b, const Disturbance& d, bool leg_random) 
   factor(b.step_angle, d.step_angle);
   factor(b.speed, d.speed);
   if (leg_random) factor(b.leg_length, d.leg_length);
-  return std::max(0.0, m.lower());
+  return m;
+}
+
+/// The same rounded down.
+double box_mass(const DisturbanceBox& b, const Disturbance& d, bool leg_random) {
+  return std::max(0.0, box_share(b, d, leg_random).lower());
 }
 
 double mid(const Interval& x) { return 0.5 * (x.lower() + x.upper()); }
@@ -442,6 +449,133 @@ ChainRow assemble(std::vector<ChainItem> items, int fall) {
   return row;
 }
 
+/// Quantile items merged in their order (lo and hi nondecreasing): an item
+/// joins the group before it while their union is at most a quarter (and two
+/// states) wider than the narrower of the two, so that a wide item of tiny
+/// mass absorbs nothing. Falls stay alone. A relaxation (the adversary only
+/// gains choices); masses summed rounding down, the deficit kept.
+ChainRow merge_quantiles(const ChainRow& row, int fall) {
+  ChainRow out;
+  out.deficit = row.deficit;
+  int narrow = 0;  // the narrowest item of the current group
+  for (const ChainItem& it : row.items) {
+    if (!out.items.empty()) {
+      ChainItem& last = out.items.back();
+      const int lo = std::min(last.lo, it.lo), hi = std::max(last.hi, it.hi);
+      const int narrower = std::min(narrow, it.hi - it.lo);
+      if (last.lo != fall && it.lo != fall && hi - lo <= narrower + narrower / 4 + 2) {
+        last = {R::down(last.mass + it.mass), lo, hi};
+        narrow = narrower;
+        continue;
+      }
+    }
+    out.items.push_back(it);
+    narrow = it.hi - it.lo;
+  }
+  return out;
+}
+
+/// A monotone frame's sure falls and sure non-falls on the dp axis (the
+/// thresholds push_cells cuts at): every dp below `low.lower()` or above
+/// `high.upper()` falls, and none in [low.upper(), high.lower()] if the early
+/// margin is positive.
+struct FallThresholds {
+  bool known = false;
+  Interval low, high, early;
+};
+
+FallThresholds fall_thresholds(const Frame& f) {
+  if (!f.monotone) return {};
+  const Interval fb = threshold(f, kFallBack, true, fall_back_push);
+  const Interval strike = threshold(f, kStrike, false, strike_push), lift = threshold(f, kLift, true, lift_push);
+  const FallThresholds t{true, fb - f.command, min(strike, lift) - f.command, threshold(f, kEarly, true, early_margin)};
+  for (const Interval& x : {t.low, t.high, t.early})
+    if (std::isnan(x.lower()) || std::isnan(x.upper())) return {};
+  return t;
+}
+
+/// Bounds on P(fall) for dp uniform on `dp`, from the thresholds.
+std::pair<double, double> fall_share(const FallThresholds& t, const Interval& dp) {
+  if (!t.known) return {0.0, 1.0};
+  const double d0 = dp.lower(), d1 = dp.upper(), width = R::up(d1 - d0);
+  if (!(width > 0.0)) return {0.0, 1.0};
+  if (t.early.upper() <= 0.0) return {1.0, 1.0};
+  const auto length = [&](double a, double z) { return z > a ? std::min(d1 - d0, R::down(z - a)) : 0.0; };
+  const double falls = std::min(d1 - d0, length(d0, std::min(d1, t.low.lower())) + length(std::max(d0, t.high.upper()), d1));
+  const double free = t.early.lower() > 0.0 ? length(std::max(d0, t.low.upper()), std::min(d1, t.high.lower())) : 0.0;
+  return {std::max(0.0, R::down(R::down(falls) / width)), std::min(1.0, R::up(1.0 - R::down(free / width)))};
+}
+
+/// One bin's rows from linearised boxes (markov_linear.hpp): dw, dphi, dp in
+/// `linear_*_pieces` pieces (and, under `uniform`, each leg piece random
+/// within it). A box whose enclosures are not finite (where a step cannot be
+/// evaluated) is classified by process_box instead; the mass its rounded-down
+/// pieces leave over may do anything.
+/// The linearised boxes of one leg piece and one piece of dw: halved (up to
+/// three times) where the table's command moves across the measured speeds
+/// by more than a quarter of the actuation errors, as the derivatives
+/// through a steep table then vary most.
+void linear_speed_piece(const BinContext& c, LandingBounds& bounds, const Interval& leg, const Interval& dw, int splits) {
+  const Disturbance& d = c.config.disturbance;
+  const MarkovOptions& o = c.options;
+  if (splits < 3 && width(dw) > 0.0) {
+    const Interval measured = c.speed + dw;
+    const ControlHull h = c.table.hull(measured.lower(), measured.upper());
+    if (width(h.push_off) > 0.25 * d.push_off || width(h.step_angle) > 0.25 * d.step_angle) {
+      linear_speed_piece(c, bounds, leg, Interval(dw.lower(), mid(dw)), splits + 1);
+      linear_speed_piece(c, bounds, leg, Interval(mid(dw), dw.upper()), splits + 1);
+      return;
+    }
+  }
+  const std::vector<Interval> pushes = pieces(d.push_off, o.linear_push_pieces),
+                              angles = pieces(d.step_angle, o.linear_angle_pieces);
+  const int exit = static_cast<int>(c.edges.size()) - 1;
+  for (const Interval& da : angles) {
+    const Frame f = frame_of(c.config, c.table, c.speed, {leg, Interval(-d.push_off, d.push_off), da, dw});
+    const FallThresholds t = c.proved_free ? FallThresholds{} : fall_thresholds(f);
+    for (const Interval& dp : pushes) {
+      const DisturbanceBox b{leg, dp, da, dw};
+      LinearBox box{c.speed, leg, dp, da, dw, c.leg_random, box_share(b, d, c.leg_random)};
+      std::tie(box.fall_at_least, box.fall_at_most) = fall_share(t, dp);
+      // The box enclosure's next speeds (exact corners where monotone) bound
+      // the landing states.
+      const Interval p = f.command + dp;  // eq. 8
+      const StepEnclosure e = f.monotone ? enclose_monotone(f, p.lower(), p.upper()) : enclose_natural(f, c.speed, dp);
+      if (!std::isnan(e.next_lo) && !std::isnan(e.next_hi) && e.next_lo <= e.next_hi) {
+        box.landing_lo = bin_of(c.edges, e.next_lo);
+        box.landing_hi = bin_of(c.edges, e.next_hi);
+      }
+      if (bounds.add_linear(c.config, c.table, box, c.proved_free)) continue;
+      c.items->clear();
+      process_box(c, b, 0);
+      double sum = 0.0;
+      for (const RawItem& r : *c.items) {
+        bounds.add_piece(r.mass, r.outcome != Outcome::free, r.outcome != Outcome::fall, r.lo, r.hi);
+        sum = R::down(sum + r.mass);
+      }
+      // (In a bin proved fall-free, none of it falls.)
+      bounds.add_piece(std::max(0.0, R::up(box.share.upper() - sum)), !c.proved_free, true, 0, exit, false);
+    }
+  }
+}
+
+/// One bin's rows from linearised boxes (markov_linear.hpp): dw, dphi, dp in
+/// `linear_*_pieces` pieces (and, under `uniform`, each leg piece random
+/// within it). A box whose enclosures are not finite (where a step cannot be
+/// evaluated) is classified by process_box instead; the mass its rounded-down
+/// pieces leave over is in the sums only (the rows' deficit holds it).
+void linear_bin(const BinContext& c, const std::vector<Interval>& legs, ChainRow& pessimistic, ChainRow& optimistic) {
+  LandingBounds bounds(c.edges);
+  for (const Interval& leg : legs)
+    for (const Interval& dw : pieces(c.config.disturbance.speed, c.options.linear_speed_pieces))
+      linear_speed_piece(c, bounds, leg, dw, 0);
+  const int fall = static_cast<int>(c.edges.size());
+  LandingBounds::Rows rows = bounds.rows();
+  pessimistic = merge_quantiles(rows.pessimistic, fall);
+  optimistic = merge_quantiles(rows.optimistic, fall);
+  *c.estimate = std::move(rows.midpoint);
+}
+
 }  // namespace
 
 std::vector<char> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options,
@@ -489,6 +623,11 @@ IntervalChain build_chain(const Config& config, const ControllerTable& table, co
     items.reserve(2048);
     const BinContext c{config, table, options, chain.edges, Interval(chain.edges[i], chain.edges[i + 1]),
                        leg_random, proved[i] != 0, &items, &estimate[i]};
+    if (options.transitions == MarkovTransitions::linear) {
+      linear_bin(c, legs, chain.pessimistic[i], chain.optimistic[i]);
+      if (progress) progress->done();
+      return;
+    }
     for (const Interval& leg : legs)
       for (const Interval& dw : speeds)
         for (const Interval& da : angles) process_box(c, DisturbanceBox{leg, Interval(-d.push_off, d.push_off), da, dw}, 0);

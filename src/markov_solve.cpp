@@ -44,22 +44,31 @@ class RangeExtreme {
 
 /// One application of the Bellman operator to row `r` (without the step's
 /// own count), rounded outward: min rounds down and gives the deficit to
-/// nothing (values >= 0), max rounds up and gives it to the worst item.
+/// nothing (values >= 0), max rounds up and gives it to the worst item. The
+/// sum of n nonnegative products in round-to-nearest is within a relative
+/// (n + 1) u / (1 - (n + 1) u) of the exact one (Higham, Accuracy and
+/// Stability, eq. 3.5), plus at most u_min / 2 per product that underflows:
+/// one widening at the end instead of two per term.
 double apply_row(const ChainRow& r, const RangeExtreme& ext, Sense sense) {
   double acc = 0.0, worst = 0.0;
+  int terms = 0;
   for (const ChainItem& it : r.items) {
     const double v = ext(it.lo, it.hi);
     if (v == 0.0) continue;  // an exact zero term (keeps a proved 0 exactly 0)
-    if (sense == Sense::min) {
-      acc = std::max(0.0, R::down(acc + R::down(it.mass * v)));
-    } else {
-      if (v == kInf) return kInf;
-      acc = R::up(acc + R::up(it.mass * v));
-      worst = std::max(worst, v);
-    }
+    if (sense == Sense::max && v == kInf) return kInf;
+    acc += it.mass * v;
+    worst = std::max(worst, v);
+    ++terms;
   }
-  if (sense == Sense::max && r.deficit > 0.0 && worst > 0.0) acc = R::up(acc + R::up(r.deficit * worst));
-  return acc;
+  if (sense == Sense::max && r.deficit > 0.0 && worst > 0.0) {
+    acc += r.deficit * worst;
+    ++terms;
+  }
+  if (terms == 0) return 0.0;
+  const double relative = (2.0 * terms + 4.0) * 0x1p-53;
+  const double underflow = terms * std::numeric_limits<double>::denorm_min();
+  return sense == Sense::min ? std::max(0.0, R::down(acc * (1.0 - relative) - underflow))
+                             : R::up(acc * (1.0 + relative) + underflow);
 }
 
 std::vector<char> bool_mask(std::size_t n) { return std::vector<char>(n, 0); }
@@ -258,11 +267,37 @@ std::vector<double> iterate_horizon(const std::vector<ChainRow>& rows, const Abs
   std::vector<double> v(a.absorbing.size(), 0.0);
   for (std::size_t s = 0; s < v.size(); ++s)
     if (a.absorbing[s]) v[s] = a.value[s];
+  // A bin k item-steps away from every absorbing state of nonzero value
+  // keeps the value 0 (exactly) for its first k rounds: rows are applied
+  // from the round their distance allows (never where it is infinite).
+  const std::vector<std::vector<int>> pred = predecessors(rows, v.size());
+  std::vector<int> distance(v.size(), std::numeric_limits<int>::max());
+  std::deque<int> queue;
+  for (std::size_t s = 0; s < v.size(); ++s)
+    if (a.absorbing[s] && v[s] != 0.0) {
+      distance[s] = 0;
+      queue.push_back(static_cast<int>(s));
+    }
+  while (!queue.empty()) {
+    const auto s = static_cast<std::size_t>(queue.front());
+    queue.pop_front();
+    for (int i : pred[s])
+      if (distance[static_cast<std::size_t>(i)] == std::numeric_limits<int>::max()) {
+        distance[static_cast<std::size_t>(i)] = distance[s] + 1;
+        queue.push_back(i);
+      }
+  }
+  std::vector<std::size_t> order;  // the bins to apply, nearest first
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    if (!a.absorbing[i] && distance[i] != std::numeric_limits<int>::max()) order.push_back(i);
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return distance[x] < distance[y]; });
   std::vector<double> next = v;
   for (int k = 0; k < steps; ++k) {
     const RangeExtreme ext(v, sense);
-    for (std::size_t i = 0; i < rows.size(); ++i)
-      if (!a.absorbing[i]) next[i] = std::clamp(apply_row(rows[i], ext, sense), 0.0, 1.0);
+    for (std::size_t i : order) {
+      if (distance[i] > k + 1) break;
+      next[i] = std::clamp(apply_row(rows[i], ext, sense), 0.0, 1.0);
+    }
     std::swap(v, next);
   }
   v.resize(rows.size());

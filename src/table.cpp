@@ -1,6 +1,8 @@
 #include "ipwalk/table.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <optional>
 #include <sstream>
 
 namespace ipwalk {
@@ -107,6 +109,28 @@ ControlHull ControllerTable::hull(double lo, double hi) const {
   constexpr int kUlps = 4;
   return {Interval(OutwardRounding::down(push.lower(), kUlps), OutwardRounding::up(push.upper(), kUlps)),
           Interval(OutwardRounding::down(angle.lower(), kUlps), OutwardRounding::up(angle.upper(), kUlps))};
+}
+
+ControlHull ControllerTable::slope_hull(double lo, double hi) const {
+  using boost::numeric::hull;
+  std::optional<ControlHull> h;
+  const auto join = [&h](const Interval& push, const Interval& angle) {
+    h = h ? ControlHull{hull(h->push_off, push), hull(h->step_angle, angle)} : ControlHull{push, angle};
+  };
+  const std::size_t last = speeds_.size() - 1;
+  if (last == 0 || lo < speeds_.front() || hi > speeds_.back()) join(Interval(0.0), Interval(0.0));
+  if (last > 0 && hi >= speeds_.front() && lo <= speeds_.back()) {
+    const auto index = [&](double x) {
+      const auto it = std::upper_bound(speeds_.begin(), speeds_.end(), x);
+      return std::min(last - 1, static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, it - speeds_.begin() - 1)));
+    };
+    for (std::size_t k = index(lo); k <= index(hi); ++k) {
+      const Interval run = Interval(speeds_[k + 1]) - Interval(speeds_[k]);
+      join((Interval(push_off_[k + 1]) - Interval(push_off_[k])) / run,
+           (Interval(step_angle_[k + 1]) - Interval(step_angle_[k])) / run);
+    }
+  }
+  return *h;
 }
 
 }  // namespace ipwalk

@@ -1,4 +1,4 @@
-set(IPWALK_TESTS model interval table io io_mat closed_loop verify simulate engine window synthesis extract front bounds design limits family nlp compare cli markov)
+set(IPWALK_TESTS model interval table io io_mat closed_loop verify simulate engine window synthesis extract front bounds design limits family nlp compare cli markov markov_linear)
 foreach(name IN LISTS IPWALK_TESTS)
   add_executable(test_${name} test_${name}.cpp)
   target_compile_options(test_${name} PRIVATE ${IPWALK_WARNINGS})

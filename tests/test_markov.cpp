@@ -174,26 +174,31 @@ TEST(Markov, CertifiedTableHasNoFallAtScaleOneAndFiniteBoundsBeyond) {
 TEST(Markov, MonteCarloLiesInsideTheProvedBounds) {
   const Config c = paper_config();
   const ControllerTable table = constant_p6();
-  const MarkovReport r = markov(c, table, small(200));
-  // ipwalk simulate's protocol, 10^4 runs of 1000 steps (about 10^7 steps).
-  SimulateOptions s;
-  s.runs = 10000;
-  s.steps = 1000;
-  s.seed = 7;
-  const SimulationReport mc = simulate(c, table, s);
-  const double p = static_cast<double>(mc.falls) / mc.runs;
-  const MarkovBounds& b = r.fall_within_horizon_mean;
-  EXPECT_GT(mc.falls, 100);  // resolvable by Monte Carlo
-  EXPECT_LE(b.lower, p) << "proved lower bound above the Monte Carlo estimate";
-  EXPECT_GE(b.upper, p) << "proved upper bound below the Monte Carlo estimate";
-  EXPECT_LE(b.lower, b.estimate);
-  EXPECT_LE(b.estimate, b.upper);
-  // Per start speed: a start in the viable set [0.80, 2.56] never falls.
-  for (std::size_t i = 0; i < r.speeds.size(); ++i)
-    if (r.speeds[i] > 0.9) {
-      EXPECT_EQ(r.fall_within_horizon[i].upper, 0.0) << r.speeds[i];
-    }
-  EXPECT_GT(r.fall_within_horizon.front().lower, 0.1);  // from standstill it may well fall
+  for (MarkovTransitions transitions : {MarkovTransitions::linear, MarkovTransitions::boxes}) {
+    SCOPED_TRACE(std::string(to_string(transitions)));
+    MarkovOptions o = small(200);
+    o.transitions = transitions;
+    const MarkovReport r = markov(c, table, o);
+    // ipwalk simulate's protocol, 10^4 runs of 1000 steps (about 10^7 steps).
+    SimulateOptions s;
+    s.runs = 10000;
+    s.steps = 1000;
+    s.seed = 7;
+    const SimulationReport mc = simulate(c, table, s);
+    const double p = static_cast<double>(mc.falls) / mc.runs;
+    const MarkovBounds& b = r.fall_within_horizon_mean;
+    EXPECT_GT(mc.falls, 100);  // resolvable by Monte Carlo
+    EXPECT_LE(b.lower, p) << "proved lower bound above the Monte Carlo estimate";
+    EXPECT_GE(b.upper, p) << "proved upper bound below the Monte Carlo estimate";
+    EXPECT_LE(b.lower, b.estimate);
+    EXPECT_LE(b.estimate, b.upper);
+    // Per start speed: a start in the viable set [0.80, 2.56] never falls.
+    for (std::size_t i = 0; i < r.speeds.size(); ++i)
+      if (r.speeds[i] > 0.9) {
+        EXPECT_EQ(r.fall_within_horizon[i].upper, 0.0) << r.speeds[i];
+      }
+    EXPECT_GT(r.fall_within_horizon.front().lower, 0.1);  // from standstill it may well fall
+  }
 }
 
 TEST(Markov, MonteCarloOfAnNlpTableAtTwiceTheBoxLiesInsideTheBounds) {

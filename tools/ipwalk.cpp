@@ -228,7 +228,7 @@ struct Args {
   CompareOptions compare;
   NlpOptions nlp;
   MarkovOptions markov;
-  std::string bins = "2000", scale = "1", distribution = "paper";
+  std::string bins = "2000", scale = "1", distribution = "paper", transitions = "linear";
   std::vector<std::string> tables;
   std::string scales = "1:3:21", robust_bins = "500", robust_out;
   double time_limit = 0.0;  ///< nlp and robustness: seconds in all (0: none)
@@ -383,6 +383,7 @@ int run_markov(const Config& config, Args a) {
   a.markov.bins = static_cast<int>(bins);
   a.markov.scale = number_option("--scale", a.scale, false);
   a.markov.distribution = markov_distribution_from_string(a.distribution);
+  a.markov.transitions = markov_transitions_from_string(a.transitions);
   check(a.markov);
   a.markov.target = a.target ? a.target : target_of(a, a.table_path);
   const MarkovReport r = markov(config, load_table(config, a), a.markov);
@@ -404,7 +405,8 @@ int run_markov(const Config& config, Args a) {
   if (!a.json_path.empty()) {
     write_json(a.json_path, exported("ipwalk-markov", config, a.config_path,
                                      {{"table", a.table_path}, {"bins", a.markov.bins}, {"scale", a.markov.scale},
-                                      {"distribution", to_string(a.markov.distribution)}},
+                                      {"distribution", to_string(a.markov.distribution)},
+                                      {"transitions", to_string(a.markov.transitions)}},
                                      to_json(r)));
   }
   return r.timed_out ? 1 : 0;
@@ -418,6 +420,7 @@ int run_robustness(const Config& config, Args a) {
     throw InputError("robustness: --bins must be in [1, " + std::to_string(MarkovOptions::kMaxBins) + "], got " + a.robust_bins);
   o.markov.bins = static_cast<int>(bins);
   o.markov.distribution = markov_distribution_from_string(a.distribution);
+  o.markov.transitions = markov_transitions_from_string(a.transitions);
   check(o.markov);
   o.targets = a.targets.empty() ? config.targets : a.targets;
   o.time_limit = a.time_limit;
@@ -970,9 +973,14 @@ void add_study_commands(CLI::App& app, const OptionKit& k, Commands& c) {
   c.markov->add_option("--scale", k.a.scale, "multiply every half-width of D by this (default 1)");
   c.markov->add_option("--distribution", k.a.distribution, "paper (dl once per run) or uniform (every error every step)");
   c.markov->add_option("--threads", k.a.markov.threads, "threads (0 = all cores)")->check(k.threads);
+  c.markov->add_option("--transitions", k.a.transitions,
+                       "linear (default: the next speed's law between two sums of uniforms) or boxes (each sub-box's mass on its range)");
+  c.markov->add_option("--linear-speed-pieces", k.a.markov.linear_speed_pieces, "linear: pieces of dw per bin, halved where the command moves (default 4)");
+  c.markov->add_option("--linear-angle-pieces", k.a.markov.linear_angle_pieces, "linear: pieces of dphi (default 6)");
+  c.markov->add_option("--linear-push-pieces", k.a.markov.linear_push_pieces, "linear: pieces of dp (default 1)");
   c.markov->add_option("--speed-pieces", k.a.markov.speed_error_pieces, "pieces of the speed error dw per bin (default 8)");
   c.markov->add_option("--angle-pieces", k.a.markov.angle_error_pieces, "pieces of the angle error dphi (default 6)");
-  c.markov->add_option("--leg-pieces", k.a.markov.leg_pieces, "leg-length strata (paper) or pieces (uniform) (default 4)");
+  c.markov->add_option("--leg-pieces", k.a.markov.leg_pieces, "leg-length strata (paper) or pieces (uniform) (default 6)");
   c.markov->add_option("--push-pieces", k.a.markov.push_error_pieces, "grid of the push-off error dp (default 12)");
   c.markov->add_option("--refine-depth", k.a.markov.refine_depth, "halvings of undecided sub-boxes (default 3)");
   c.markov->add_option("--json", k.a.json_path, "write the bounds as JSON");
@@ -985,6 +993,7 @@ void add_study_commands(CLI::App& app, const OptionKit& k, Commands& c) {
   c.robust->add_option("--scales", k.a.scales, "LO:HI:N scales of D (default 1:3:21)");
   c.robust->add_option("--bins", k.a.robust_bins, "true-speed bins of each chain (default 500)");
   c.robust->add_option("--distribution", k.a.distribution, "paper or uniform");
+  c.robust->add_option("--transitions", k.a.transitions, "linear (default) or boxes");
   c.robust->add_option("--target", k.a.targets, "targets of the largest certified scale (default: the config's)");
   c.robust->add_option("--out", k.a.robust_out, "write the certified controller at each largest scale here (.csv)");
   c.robust->add_option("--json", k.a.json_path, "write the curves as JSON");

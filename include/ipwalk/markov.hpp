@@ -71,6 +71,15 @@
 namespace ipwalk {
 
 enum class MarkovDistribution { paper, uniform };
+/// How a bin's transitions are bounded: `linear` (default) bounds the law of
+/// the next speed and of each failure margin between two sums of uniform
+/// variables from a mean-value linearisation over each sub-box
+/// (detail/markov_linear.hpp); `boxes` gives each sub-box's whole mass to
+/// its next-speed range (the method before, kept for comparison).
+enum class MarkovTransitions { linear, boxes };
+std::string_view to_string(MarkovTransitions t);
+/// Throws InputError naming `--transitions` and the value for an unknown name.
+MarkovTransitions markov_transitions_from_string(std::string_view name);
 std::string_view to_string(MarkovDistribution d);
 /// Throws InputError naming `--distribution` and the value for an unknown name.
 MarkovDistribution markov_distribution_from_string(std::string_view name);
@@ -79,9 +88,13 @@ struct MarkovOptions {
   int bins = 2000;                 ///< true-speed bins over [0, speed_max], at most kMaxBins
   double scale = 1.0;              ///< every half-width of D multiplied by this (> 0)
   MarkovDistribution distribution = MarkovDistribution::paper;
+  MarkovTransitions transitions = MarkovTransitions::linear;
+  int linear_speed_pieces = 8;     ///< linear: pieces of dw per bin, each halved up to 3 times where the command moves (at most kMaxLinearPieces)
+  int linear_angle_pieces = 6;     ///< linear: pieces of the angle error dphi
+  int linear_push_pieces = 1;      ///< linear: pieces of the push-off error dp
   int speed_error_pieces = 8;      ///< pieces of the measurement error dw per bin (halved where the command moves)
   int angle_error_pieces = 6;      ///< pieces of the angle error dphi
-  int leg_pieces = 4;              ///< dl: strata (paper) or per-step pieces (uniform)
+  int leg_pieces = 6;              ///< dl: strata (paper) or per-step pieces (uniform)
   int push_error_pieces = 12;      ///< grid of the push-off error dp (plus the fall thresholds)
   int refine_depth = 3;            ///< halvings of a sub-box whose fall status stays undecided
   int horizon = 1000;              ///< steps of fall_within_horizon
@@ -93,6 +106,7 @@ struct MarkovOptions {
   double time_limit = 0.0;
   ProgressReport progress{};         ///< told each stage's share done (empty: none)
   static constexpr int kMaxBins = 100000;
+  static constexpr int kMaxLinearPieces = 64;
 };
 
 /// Throws InputError naming the option and its value (bins <= 0 or > kMaxBins,

@@ -96,6 +96,13 @@ class ControllerTable {
   /// real-valued interpolant and its double-precision evaluation).
   ControlHull hull(double lo, double hi) const;
 
+  /// Enclosure of K's slopes dK/dw (per rad/s) over measured speeds [lo, hi]:
+  /// the hull of the slopes of every segment the range meets, and 0 where it
+  /// reaches past an end node (K is clamped there). K is continuous and
+  /// piecewise linear, so K(x) - K(y) lies in this hull times (x - y) for x, y
+  /// in [lo, hi] (the real-valued interpolant; `hull` adds the ulps).
+  ControlHull slope_hull(double lo, double hi) const;
+
  private:
   std::vector<double> speeds_;
   std::vector<double> push_off_;

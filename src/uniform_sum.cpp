@@ -1,0 +1,64 @@
+// The CDF of a sum of independent uniform variables (detail/uniform_sum.hpp).
+#include "ipwalk/detail/uniform_sum.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+#include "ipwalk/interval.hpp"
+
+namespace ipwalk::detail {
+
+UniformSum::UniformSum(const double* widths, int count) : n_(count) {
+  if (n_ < 0 || n_ > kMaxTerms) throw std::invalid_argument("UniformSum: more than 4 widths");
+  subsets_ = 1 << n_;
+  Interval total(0.0), product(1.0);
+  for (int i = 0; i < n_; ++i) {
+    const double a = widths[i];
+    if (!(a > 0.0) || !std::isfinite(a)) throw std::invalid_argument("UniformSum: a width is not positive and finite");
+    total += Interval(a);
+    product *= Interval(a);
+  }
+  total_ = total.upper();
+  for (int s = 0; s < subsets_; ++s) {
+    double sum = 0.0, sign = 1.0;
+    for (int i = 0; i < n_; ++i)
+      if (s & (1 << i)) {
+        sum += widths[i];
+        sign = -sign;
+      }
+    shift_[static_cast<std::size_t>(s)] = sum;
+    sign_[static_cast<std::size_t>(s)] = sign;
+  }
+  if (n_ == 0) return;
+  double factorial = 1.0;
+  for (int i = 2; i <= n_; ++i) factorial *= i;
+  scale_ = 1.0 / (factorial * product.lower());
+  // Rounding error of cdf(s), s exact, 0 < s < sum a: each s - sum_S a_i is
+  // off by at most n u A (A = sum a, u = 2^-53) and lies in [0, A]; its n-th
+  // power then by at most (n^2 + n) u A^n; the 2^n signed terms add at most
+  // 2^n u 2^n A^n more. The sum is scaled by 1 / (n! prod a) (relative error
+  // (n + 2) u, on a value <= 1 after clamping). Doubled for margin.
+  const double u = 0x1p-53;
+  const double a_n = std::pow(total.upper(), n_);
+  const double subsets = static_cast<double>(subsets_);
+  const double terms = subsets * (n_ * n_ + n_ + subsets + 4);
+  error_ = OutwardRounding::up(2.0 * (terms * u * a_n / (factorial * product.lower()) + (n_ + 4) * u));
+}
+
+double UniformSum::cdf(double s) const {
+  if (n_ == 0) return s >= 0.0 ? 1.0 : 0.0;
+  if (!(s > 0.0)) return 0.0;
+  if (s >= total_) return 1.0;
+  double acc = 0.0;
+  for (int k = 0; k < subsets_; ++k) {
+    const double d = s - shift_[static_cast<std::size_t>(k)];
+    if (d <= 0.0) continue;
+    double p = d;
+    for (int i = 1; i < n_; ++i) p *= d;
+    acc += sign_[static_cast<std::size_t>(k)] * p;
+  }
+  const double f = acc * scale_;
+  return f < 0.0 ? 0.0 : f > 1.0 ? 1.0 : f;
+}
+
+}  // namespace ipwalk::detail
