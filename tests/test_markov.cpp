@@ -327,7 +327,8 @@ TEST(MarkovCli, BadInputExitsTwoNamingTheOptionAndValue) {
   for (const auto& [args, needle] : std::vector<std::pair<std::string, std::string>>{
            {"--bins 0", "--bins"}, {"--bins -5", "-5"}, {"--bins 1000000", "1000000"}, {"--bins 2.5", "2.5"},
            {"--scale 0", "--scale"}, {"--scale nan", "nan"}, {"--scale -2", "-2"},
-           {"--distribution gauss", "gauss"}}) {
+           {"--distribution gauss", "gauss"}, {"--transitions exact", "exact"},
+           {"--linear-angle-pieces 0", "linear_angle_pieces"}, {"--linear-speed-pieces 65", "65"}}) {
     EXPECT_EQ(run_cli("markov " + files + " " + args, out), 2) << args << ": " << out;
     EXPECT_NE(out.find(needle), std::string::npos) << args << ": " << out;
   }
