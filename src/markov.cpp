@@ -177,7 +177,7 @@ MarkovReport markov(const Config& config, const ControllerTable& table, const Ma
   const int strata = paper ? options.leg_pieces : 1;
   std::vector<Mean> fall(static_cast<std::size_t>(options.bins)), goal(fall.size()), horizon(fall.size());
   std::vector<double> edges;
-  const std::vector<char> proved = detail::proved_fall_free(c, table, options, &limit);  // shared by the strata
+  const std::vector<detail::ProvedBin> proved = detail::proved_fall_free(c, table, options, &limit);  // shared by the strata
   // The chains one after the other (each in parallel over its bins), then
   // the strata's solves side by side (each serial).
   std::vector<detail::IntervalChain> chains;

@@ -241,6 +241,9 @@ struct BinContext {
   bool proved_free;  ///< the verifier's enclosure proves every step from the bin over all of D fall-free
   std::vector<RawItem>* items;
   std::vector<std::pair<int, double>>* estimate;  ///< (state, mass) of the midpoint chain
+  /// Where the verifier proved the bin fall-free: the states its enclosure
+  /// of the next speeds covers (the linear boxes' landings need no frame).
+  int landing_lo = 0, landing_hi = std::numeric_limits<int>::max();
 };
 
 /// The last bin whose low edge is <= x; `bins` (exit) above speed_max.
@@ -531,19 +534,25 @@ void linear_speed_piece(const BinContext& c, LandingBounds& bounds, const Interv
                               angles = pieces(d.step_angle, o.linear_angle_pieces);
   const int exit = static_cast<int>(c.edges.size()) - 1;
   for (const Interval& da : angles) {
-    const Frame f = frame_of(c.config, c.table, c.speed, {leg, Interval(-d.push_off, d.push_off), da, dw});
+    // A proved bin needs no frame: no falls, landings where the verifier's
+    // enclosure puts them.
+    const Frame f = c.proved_free ? Frame{} : frame_of(c.config, c.table, c.speed, {leg, Interval(-d.push_off, d.push_off), da, dw});
     const FallThresholds t = c.proved_free ? FallThresholds{} : fall_thresholds(f);
     for (const Interval& dp : pushes) {
       const DisturbanceBox b{leg, dp, da, dw};
       LinearBox box{c.speed, leg, dp, da, dw, c.leg_random, box_share(b, d, c.leg_random)};
       std::tie(box.fall_at_least, box.fall_at_most) = fall_share(t, dp);
+      box.landing_lo = c.landing_lo;
+      box.landing_hi = c.landing_hi;
+      if (!c.proved_free) {
       // The box enclosure's next speeds (exact corners where monotone) bound
       // the landing states.
-      const Interval p = f.command + dp;  // eq. 8
-      const StepEnclosure e = f.monotone ? enclose_monotone(f, p.lower(), p.upper()) : enclose_natural(f, c.speed, dp);
-      if (!std::isnan(e.next_lo) && !std::isnan(e.next_hi) && e.next_lo <= e.next_hi) {
-        box.landing_lo = bin_of(c.edges, e.next_lo);
-        box.landing_hi = bin_of(c.edges, e.next_hi);
+        const Interval p = f.command + dp;  // eq. 8
+        const StepEnclosure e = f.monotone ? enclose_monotone(f, p.lower(), p.upper()) : enclose_natural(f, c.speed, dp);
+        if (!std::isnan(e.next_lo) && !std::isnan(e.next_hi) && e.next_lo <= e.next_hi) {
+          box.landing_lo = bin_of(c.edges, e.next_lo);
+          box.landing_hi = bin_of(c.edges, e.next_hi);
+        }
       }
       if (bounds.add_linear(c.config, c.table, box, c.proved_free)) continue;
       c.items->clear();
@@ -578,7 +587,7 @@ void linear_bin(const BinContext& c, const std::vector<Interval>& legs, ChainRow
 
 }  // namespace
 
-std::vector<char> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options,
+std::vector<ProvedBin> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options,
                                    const Deadline* deadline) {
   ClosedLoopOptions loop_options;
   loop_options.threads = options.threads;
@@ -586,16 +595,17 @@ std::vector<char> proved_fall_free(const Config& config, const ControllerTable& 
   const ClosedLoop loop(config, table, loop_options);
   const double smax = config.limits.speed_max;
   const int n = options.bins;
-  std::vector<char> proved(static_cast<std::size_t>(n));
+  std::vector<ProvedBin> proved(static_cast<std::size_t>(n));
   parallel_for(proved.size(), options.threads, [&](std::size_t i) {
     const auto k = static_cast<int>(i);
-    proved[i] = loop.enclose(smax * k / n, k + 1 == n ? smax : smax * (k + 1) / n).fall_free;
+    const CellEnclosure e = loop.enclose(smax * k / n, k + 1 == n ? smax : smax * (k + 1) / n);
+    proved[i] = {e.fall_free, e.next_lo, e.next_hi};
   });
   return proved;
 }
 
 IntervalChain build_chain(const Config& config, const ControllerTable& table, const MarkovOptions& options,
-                          int stratum, std::vector<char> proved, const Deadline* deadline, StageProgress* progress) {
+                          int stratum, std::vector<ProvedBin> proved, const Deadline* deadline, StageProgress* progress) {
   const int n = options.bins;
   const double smax = config.limits.speed_max;
   const Disturbance& d = config.disturbance;
@@ -621,8 +631,12 @@ IntervalChain build_chain(const Config& config, const ControllerTable& table, co
     }
     std::vector<RawItem> items;
     items.reserve(2048);
-    const BinContext c{config, table, options, chain.edges, Interval(chain.edges[i], chain.edges[i + 1]),
-                       leg_random, proved[i] != 0, &items, &estimate[i]};
+    BinContext c{config, table, options, chain.edges, Interval(chain.edges[i], chain.edges[i + 1]),
+                       leg_random, proved[i].fall_free, &items, &estimate[i]};
+    if (proved[i].fall_free && proved[i].next_lo <= proved[i].next_hi) {
+      c.landing_lo = bin_of(chain.edges, proved[i].next_lo);
+      c.landing_hi = bin_of(chain.edges, proved[i].next_hi);
+    }
     if (options.transitions == MarkovTransitions::linear) {
       linear_bin(c, legs, chain.pessimistic[i], chain.optimistic[i]);
       if (progress) progress->done();

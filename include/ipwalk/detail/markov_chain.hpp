@@ -2,6 +2,7 @@
 // (src/markov_chain.cpp) and its solution (src/markov_solve.cpp).
 #pragma once
 
+#include <limits>
 #include <vector>
 
 #include <Eigen/SparseCore>
@@ -46,7 +47,13 @@ struct IntervalChain {
 /// enclosure (closed_loop.hpp) proves every step from the bin over all of D
 /// fall-free. `config` is scaled.
 /// Past `deadline` (if given) bins are left unproved.
-std::vector<char> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options,
+/// A bin the verifier proved fall-free, with the next speeds it encloses.
+struct ProvedBin {
+  bool fall_free = false;
+  double next_lo = 0.0, next_hi = std::numeric_limits<double>::infinity();
+};
+
+std::vector<ProvedBin> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options,
                                    const Deadline* deadline = nullptr);
 
 /// The chain of stratum `stratum` (0 under `uniform`). `config` is scaled;
@@ -54,7 +61,7 @@ std::vector<char> proved_fall_free(const Config& config, const ControllerTable& 
 /// (if given) bins are left out and the chain is not `complete`; each bin
 /// done is told to `progress`.
 IntervalChain build_chain(const Config& config, const ControllerTable& table, const MarkovOptions& options,
-                          int stratum, std::vector<char> proved = {}, const Deadline* deadline = nullptr,
+                          int stratum, std::vector<ProvedBin> proved = {}, const Deadline* deadline = nullptr,
                           StageProgress* progress = nullptr);
 
 enum class Sense { min, max };
