@@ -297,15 +297,33 @@ void add_estimate(const BinContext& c, const DisturbanceBox& b, double mass, Out
   c.estimate->push_back({state, mass});
 }
 
+/// A monotone frame's sure falls and sure non-falls on the dp axis (the
+/// thresholds push_cells cuts at): every dp below `low.lower()` or above
+/// `high.upper()` falls, and none in [low.upper(), high.lower()] if the early
+/// margin is positive. Not `known` where a threshold is NaN (or the frame
+/// is not monotone).
+struct FallThresholds {
+  bool known = false;
+  Interval low, high, early;
+};
+
+FallThresholds fall_thresholds(const Frame& f) {
+  if (!f.monotone) return {};
+  const Interval fb = threshold(f, kFallBack, true, fall_back_push);
+  const Interval strike = threshold(f, kStrike, false, strike_push), lift = threshold(f, kLift, true, lift_push);
+  FallThresholds t{true, fb - f.command, min(strike, lift) - f.command, threshold(f, kEarly, true, early_margin)};
+  for (const Interval& x : {t.low, t.high, t.early})
+    if (std::isnan(x.lower()) || std::isnan(x.upper())) t.known = false;  // the values kept: push_cells cuts at them
+  return t;
+}
+
 /// The push-off-error cells of a monotone frame: cut at an even grid and at
 /// the fall thresholds (each a threshold on the applied push-off), each
 /// classified. Returns false (and adds nothing) if some cell is undecided
 /// and `dry` is set.
 bool push_cells(const BinContext& c, const Frame& f, const DisturbanceBox& b, double mass, bool allow_undecided) {
-  const Interval fb = threshold(f, kFallBack, true, fall_back_push);
-  const Interval strike = threshold(f, kStrike, false, strike_push), lift = threshold(f, kLift, true, lift_push);
-  const Interval low = fb - f.command, high = min(strike, lift) - f.command;  // on the dp axis
-  const Interval early = threshold(f, kEarly, true, early_margin);
+  const FallThresholds t = fall_thresholds(f);
+  const Interval low = t.low, high = t.high, early = t.early;  // on the dp axis
   const double early_lo = early.lower(), early_hi = early.upper();
   const double d0 = b.push_off.lower(), d1 = b.push_off.upper();
   static thread_local std::vector<double> cuts;  // reused: no allocation per box
@@ -315,8 +333,7 @@ bool push_cells(const BinContext& c, const Frame& f, const DisturbanceBox& b, do
   for (double x : {low.lower(), low.upper(), high.lower(), high.upper()})
     if (x > d0 && x < d1) cuts.push_back(x);
   std::sort(cuts.begin(), cuts.end());
-  const bool nan = std::isnan(early_lo) || std::isnan(early_hi) || std::isnan(low.lower()) || std::isnan(low.upper()) ||
-                   std::isnan(high.lower()) || std::isnan(high.upper());
+  const bool nan = !t.known;  // push_cells serves monotone frames only
   const double width = d1 - d0;
   struct Cell {
     double a, z, lo, hi;
@@ -352,21 +369,22 @@ bool push_cells(const BinContext& c, const Frame& f, const DisturbanceBox& b, do
   return true;
 }
 
-/// True where the table's command moves across the box's measured speeds by
-/// more than half the actuation errors (a steep table): the measured-
-/// speed error is then halved, as the verifier cuts its pieces.
-bool command_moves(const BinContext& c, const DisturbanceBox& b) {
+/// True where the table's command moves across the measured speeds of the
+/// bin plus `speed_error` by more than `fraction` of the actuation errors (a
+/// steep table): the measured-speed error is then halved, as the verifier
+/// cuts its pieces (process_box: a half; the linear boxes: a quarter).
+bool command_moves(const BinContext& c, const Interval& speed_error, double fraction) {
   const Disturbance& d = c.config.disturbance;
-  if (!(width(b.speed) > 0.0)) return false;
-  const Interval measured = c.speed + b.speed;
+  if (!(width(speed_error) > 0.0)) return false;
+  const Interval measured = c.speed + speed_error;
   const ControlHull h = c.table.hull(measured.lower(), measured.upper());
-  return width(h.push_off) > 0.5 * d.push_off || width(h.step_angle) > 0.5 * d.step_angle;
+  return width(h.push_off) > fraction * d.push_off || width(h.step_angle) > fraction * d.step_angle;
 }
 
 /// One sub-box: classified into items, or halved where undecided.
 void process_box(const BinContext& c, const DisturbanceBox& b, int depth, int speed_splits = 0) {
   const Disturbance& d = c.config.disturbance;
-  if (speed_splits < 5 && command_moves(c, b)) {
+  if (speed_splits < 5 && command_moves(c, b.speed, 0.5)) {
     DisturbanceBox x = b, y = b;
     x.speed = Interval(b.speed.lower(), mid(b.speed));
     y.speed = Interval(mid(b.speed), b.speed.upper());
@@ -478,25 +496,6 @@ ChainRow merge_quantiles(const ChainRow& row, int fall) {
   return out;
 }
 
-/// A monotone frame's sure falls and sure non-falls on the dp axis (the
-/// thresholds push_cells cuts at): every dp below `low.lower()` or above
-/// `high.upper()` falls, and none in [low.upper(), high.lower()] if the early
-/// margin is positive.
-struct FallThresholds {
-  bool known = false;
-  Interval low, high, early;
-};
-
-FallThresholds fall_thresholds(const Frame& f) {
-  if (!f.monotone) return {};
-  const Interval fb = threshold(f, kFallBack, true, fall_back_push);
-  const Interval strike = threshold(f, kStrike, false, strike_push), lift = threshold(f, kLift, true, lift_push);
-  const FallThresholds t{true, fb - f.command, min(strike, lift) - f.command, threshold(f, kEarly, true, early_margin)};
-  for (const Interval& x : {t.low, t.high, t.early})
-    if (std::isnan(x.lower()) || std::isnan(x.upper())) return {};
-  return t;
-}
-
 /// Bounds on P(fall) for dp uniform on `dp`, from the thresholds.
 std::pair<double, double> fall_share(const FallThresholds& t, const Interval& dp) {
   if (!t.known) return {0.0, 1.0};
@@ -521,14 +520,10 @@ std::pair<double, double> fall_share(const FallThresholds& t, const Interval& dp
 void linear_speed_piece(const BinContext& c, LandingBounds& bounds, const Interval& leg, const Interval& dw, int splits) {
   const Disturbance& d = c.config.disturbance;
   const MarkovOptions& o = c.options;
-  if (splits < 3 && width(dw) > 0.0) {
-    const Interval measured = c.speed + dw;
-    const ControlHull h = c.table.hull(measured.lower(), measured.upper());
-    if (width(h.push_off) > 0.25 * d.push_off || width(h.step_angle) > 0.25 * d.step_angle) {
-      linear_speed_piece(c, bounds, leg, Interval(dw.lower(), mid(dw)), splits + 1);
-      linear_speed_piece(c, bounds, leg, Interval(mid(dw), dw.upper()), splits + 1);
-      return;
-    }
+  if (splits < 3 && command_moves(c, dw, 0.25)) {
+    linear_speed_piece(c, bounds, leg, Interval(dw.lower(), mid(dw)), splits + 1);
+    linear_speed_piece(c, bounds, leg, Interval(mid(dw), dw.upper()), splits + 1);
+    return;
   }
   const std::vector<Interval> pushes = pieces(d.push_off, o.linear_push_pieces),
                               angles = pieces(d.step_angle, o.linear_angle_pieces);
