@@ -32,8 +32,6 @@ bool finite(const Jet4& y) {
   return true;
 }
 
-double mid(const Interval& x) { return 0.5 * (x.lower() + x.upper()); }
-
 /// A random side of the box: the deviation x - c from its centre (outer: an
 /// enclosure; inner: points of it, which contain 0).
 struct Side {
@@ -195,8 +193,9 @@ std::optional<BoxLaw> box_law(const Config& config, const ControllerTable& table
   const Interval leg = Interval(walker.leg_length) + box.leg;
   const auto over = quantities(Jet4(box.speed, 0), Jet4(push, 1), Jet4(angle, 2), Jet4(leg, 3), walker);
   // The centre: the real-valued interpolant at the centre's measured speed.
-  const double w_c = mid(box.speed), dl_c = mid(box.leg), dp_c = mid(box.push_off), da_c = mid(box.step_angle),
-               dw_c = mid(box.speed_error);
+  using boost::numeric::median;
+  const double w_c = median(box.speed), dl_c = median(box.leg), dp_c = median(box.push_off),
+               da_c = median(box.step_angle), dw_c = median(box.speed_error);
   const Interval measured_c = Interval(w_c) + Interval(dw_c);
   const ControlHull u_c = table.hull(measured_c.lower(), measured_c.upper());
   const auto at_c = quantities(Interval(w_c), u_c.push_off + Interval(dp_c), u_c.step_angle + Interval(da_c),
