@@ -3,6 +3,7 @@
 // super-solution for expected steps, and the point chain.
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <deque>
 #include <limits>
 
@@ -17,29 +18,44 @@ using R = OutwardRounding;
 using Sparse = Eigen::SparseMatrix<double>;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-/// Range minima or maxima of a vector in O(1) per query (sparse table).
+/// Range minima or maxima of a vector in O(1) per query (sparse table, its
+/// levels stored flat with stride n so that a query is two loads).
 class RangeExtreme {
  public:
-  RangeExtreme(const std::vector<double>& v, Sense sense) : sense_(sense) {
-    levels_.push_back(v);
-    for (std::size_t w = 1; 2 * w <= v.size(); w *= 2) {
-      const std::vector<double>& prev = levels_.back();
-      std::vector<double> next(v.size() - 2 * w + 1);
-      for (std::size_t i = 0; i < next.size(); ++i) next[i] = pick(prev[i], prev[i + w]);
-      levels_.push_back(std::move(next));
+  /// The two table cells whose extreme is that of v[lo..hi].
+  struct Query {
+    std::uint32_t a, b;
+  };
+  RangeExtreme(std::size_t n, Sense sense) : n_(n), sense_(sense) {
+    std::size_t levels = 1;
+    while ((std::size_t{2} << (levels - 1)) <= n) ++levels;
+    cells_.resize(levels * n);
+  }
+  RangeExtreme(const std::vector<double>& v, Sense sense) : RangeExtreme(v.size(), sense) { rebuild(v); }
+  /// Refills the table from v (of the size given at construction).
+  void rebuild(const std::vector<double>& v) {
+    std::copy(v.begin(), v.end(), cells_.begin());
+    std::size_t k = 0;
+    for (std::size_t w = 1; 2 * w <= n_; w *= 2, ++k) {
+      const double* prev = cells_.data() + k * n_;
+      double* next = cells_.data() + (k + 1) * n_;
+      for (std::size_t i = 0; i + 2 * w <= n_; ++i) next[i] = pick(prev[i], prev[i + w]);
     }
   }
-  double operator()(int lo, int hi) const {
-    const auto n = static_cast<unsigned>(hi - lo + 1);
-    const int k = 31 - __builtin_clz(n);
-    return pick(levels_[static_cast<std::size_t>(k)][static_cast<std::size_t>(lo)],
-                levels_[static_cast<std::size_t>(k)][static_cast<std::size_t>(hi - (1 << k) + 1)]);
+  Query query(int lo, int hi) const {
+    const auto len = static_cast<unsigned>(hi - lo + 1);
+    const auto k = static_cast<std::uint32_t>(31 - __builtin_clz(len));
+    return {static_cast<std::uint32_t>(k * n_ + static_cast<std::size_t>(lo)),
+            static_cast<std::uint32_t>(k * n_ + static_cast<std::size_t>(hi) + 1 - (std::size_t{1} << k))};
   }
+  double operator()(Query q) const { return pick(cells_[q.a], cells_[q.b]); }
+  double operator()(int lo, int hi) const { return (*this)(query(lo, hi)); }
 
  private:
   double pick(double a, double b) const { return sense_ == Sense::min ? std::min(a, b) : std::max(a, b); }
+  std::size_t n_;
   Sense sense_;
-  std::vector<std::vector<double>> levels_;
+  std::vector<double> cells_;
 };
 
 /// One application of the Bellman operator to row `r` (without the step's
@@ -48,15 +64,17 @@ class RangeExtreme {
 /// sum of n nonnegative products in round-to-nearest is within a relative
 /// (n + 1) u / (1 - (n + 1) u) of the exact one (Higham, Accuracy and
 /// Stability, eq. 3.5), plus at most u_min / 2 per product that underflows:
-/// one widening at the end instead of two per term.
-double apply_row(const ChainRow& r, const RangeExtreme& ext, Sense sense) {
+/// one widening at the end instead of two per term. `value(j)` is the
+/// extreme of the values item j may reach.
+template <class Value>
+double apply_row(const ChainRow& r, const Value& value, Sense sense) {
   double acc = 0.0, worst = 0.0;
   int terms = 0;
-  for (const ChainItem& it : r.items) {
-    const double v = ext(it.lo, it.hi);
+  for (std::size_t j = 0; j < r.items.size(); ++j) {
+    const double v = value(j);
     if (v == 0.0) continue;  // an exact zero term (keeps a proved 0 exactly 0)
     if (sense == Sense::max && v == kInf) return kInf;
-    acc += it.mass * v;
+    acc += r.items[j].mass * v;
     worst = std::max(worst, v);
     ++terms;
   }
@@ -69,6 +87,10 @@ double apply_row(const ChainRow& r, const RangeExtreme& ext, Sense sense) {
   const double underflow = terms * std::numeric_limits<double>::denorm_min();
   return sense == Sense::min ? std::max(0.0, R::down(acc * (1.0 - relative) - underflow))
                              : R::up(acc * (1.0 + relative) + underflow);
+}
+
+double apply_row(const ChainRow& r, const RangeExtreme& ext, Sense sense) {
+  return apply_row(r, [&](std::size_t j) { return ext(r.items[j].lo, r.items[j].hi); }, sense);
 }
 
 std::vector<char> bool_mask(std::size_t n) { return std::vector<char>(n, 0); }
@@ -291,14 +313,27 @@ std::vector<double> iterate_horizon(const std::vector<ChainRow>& rows, const Abs
   for (std::size_t i = 0; i < rows.size(); ++i)
     if (!a.absorbing[i] && distance[i] != std::numeric_limits<int>::max()) order.push_back(i);
   std::stable_sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return distance[x] < distance[y]; });
+  // The round map is a fixed function of v once every row is applied, so
+  // a round that changes nothing (bitwise) is a fixed point: every later
+  // round returns the same vector, and the loop may stop there.
+  const int all_applied = order.empty() ? 0 : distance[order.back()] - 1;
+  // Each item's table cells are fixed; only the table changes per round.
+  RangeExtreme ext(v.size(), sense);
+  std::vector<std::size_t> first(rows.size() + 1, 0);
+  for (std::size_t i = 0; i < rows.size(); ++i) first[i + 1] = first[i] + rows[i].items.size();
+  std::vector<RangeExtreme::Query> cells(first.back());
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    for (std::size_t j = 0; j < rows[i].items.size(); ++j) cells[first[i] + j] = ext.query(rows[i].items[j].lo, rows[i].items[j].hi);
   std::vector<double> next = v;
   for (int k = 0; k < steps; ++k) {
-    const RangeExtreme ext(v, sense);
+    ext.rebuild(v);
     for (std::size_t i : order) {
       if (distance[i] > k + 1) break;
-      next[i] = std::clamp(apply_row(rows[i], ext, sense), 0.0, 1.0);
+      const RangeExtreme::Query* row_cells = cells.data() + first[i];
+      next[i] = std::clamp(apply_row(rows[i], [&](std::size_t j) { return ext(row_cells[j]); }, sense), 0.0, 1.0);
     }
     std::swap(v, next);
+    if (k >= all_applied && v == next) break;
   }
   v.resize(rows.size());
   return v;

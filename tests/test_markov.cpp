@@ -93,6 +93,41 @@ MarkovOptions small(int bins);
 /// they may, and the sampled fall frequency lies between the rows' proved
 /// fall masses (sure falls of the optimistic row, sure or undecided falls of
 /// the pessimistic one), within 5 standard errors.
+// Hand-made chains with known horizon probabilities: a ladder 0 -> 1 -> ...
+// -> 9 -> fall (bin 0 falls at step 10 exactly, not before), and a bin that
+// falls or stays with probability 1/2 each (P(fall within k) = 1 - 2^-k).
+// The iteration may stop early only at a true fixed point, so both must come
+// out as the exact answers, whatever the horizon.
+TEST(MarkovSolve, HorizonOfHandMadeChainsIsExact) {
+  using detail::Sense;
+  const int n = 10;
+  std::vector<detail::ChainRow> ladder(n);
+  for (int i = 0; i < n; ++i) ladder[static_cast<std::size_t>(i)].items = {{1.0, i + 1, i + 1}};  // bin n is "fall"
+  detail::Absorbing a{std::vector<char>(n + 2, 0), std::vector<double>(n + 2, 0.0)};
+  a.absorbing[n] = a.absorbing[n + 1] = 1;
+  a.value[n] = a.value[n + 1] = 1.0;
+  for (Sense sense : {Sense::min, Sense::max}) {
+    const auto p9 = detail::iterate_horizon(ladder, a, sense, 9);
+    const auto p1000 = detail::iterate_horizon(ladder, a, sense, 1000);
+    EXPECT_EQ(p9[0], 0.0);  // ten steps to fall: not within nine
+    EXPECT_GT(p9[1], 0.999);
+    EXPECT_GT(p1000[0], 0.999);
+    EXPECT_LE(p1000[0], 1.0);
+  }
+  std::vector<detail::ChainRow> coin(1);
+  coin[0].items = {{0.5, 0, 0}, {0.5, 1, 1}};
+  detail::Absorbing b{{0, 1, 1}, {0.0, 1.0, 1.0}};
+  for (int k : {1, 3, 20, 1000}) {
+    const double exact = 1.0 - std::ldexp(1.0, -k);
+    const double lower = detail::iterate_horizon(coin, b, Sense::min, k)[0];
+    const double upper = detail::iterate_horizon(coin, b, Sense::max, k)[0];
+    EXPECT_LE(lower, exact) << k;
+    EXPECT_GE(upper, exact) << k;
+    EXPECT_NEAR(lower, exact, 1e-12) << k;
+    EXPECT_NEAR(upper, exact, 1e-12) << k;
+  }
+}
+
 TEST(MarkovChain, SampledStepsAgreeWithTheRows) {
   const Config c = paper_config();
   const ControllerTable table = constant_p6();
