@@ -170,7 +170,14 @@ LandingBounds::LandingBounds(const std::vector<double>& edges)
       bins_(static_cast<int>(edges.size()) - 1),
       above_(edges.size()),
       below_(edges.size()),
-      support_lo_(bins_) {}
+      support_lo_(bins_) {
+  square_down_.reserve(edges.size());
+  square_up_.reserve(edges.size());
+  for (double e : edges) {
+    square_down_.push_back(R::down(e * e));
+    square_up_.push_back(R::up(e * e));
+  }
+}
 
 namespace {
 
@@ -254,8 +261,8 @@ bool LandingBounds::add_linear(const Config& config, const ControllerTable& tabl
   // Landing: the state is <= j iff w_next < edges[j + 1] (<= for the last
   // bin), i.e. the squared next speed is below its square.
   const auto n = static_cast<std::size_t>(bins_);
-  const auto t_down = [&](std::size_t j) { return R::down(edges_[j + 1] * edges_[j + 1]); };
-  const auto t_up = [&](std::size_t j) { return R::up(edges_[j + 1] * edges_[j + 1]); };
+  const auto t_down = [&](std::size_t j) { return square_down_[j + 1]; };
+  const auto t_up = [&](std::size_t j) { return square_up_[j + 1]; };
   const auto first = [&](auto pred) {  // the first state j in [0, n) with pred(j), else n
     std::size_t lo = 0, hi = n;
     while (lo < hi) {

@@ -1,6 +1,7 @@
 // The CDF of a sum of independent uniform variables (detail/uniform_sum.hpp).
 #include "ipwalk/detail/uniform_sum.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -29,6 +30,19 @@ UniformSum::UniformSum(const double* widths, int count) : n_(count) {
     shift_[static_cast<std::size_t>(s)] = sum;
     sign_[static_cast<std::size_t>(s)] = sign;
   }
+  // Subsets by increasing shift: cdf stops at the first that s does not pass
+  // (a rounded s - shift is monotone in shift, and the error bound below
+  // holds for any order of the terms).
+  std::array<int, 1 << kMaxTerms> order{};
+  for (int s = 0; s < subsets_; ++s) order[static_cast<std::size_t>(s)] = s;
+  std::sort(order.begin(), order.begin() + subsets_, [&](int x, int y) {
+    return shift_[static_cast<std::size_t>(x)] < shift_[static_cast<std::size_t>(y)];
+  });
+  const auto shift = shift_, sign = sign_;
+  for (int s = 0; s < subsets_; ++s) {
+    shift_[static_cast<std::size_t>(s)] = shift[static_cast<std::size_t>(order[static_cast<std::size_t>(s)])];
+    sign_[static_cast<std::size_t>(s)] = sign[static_cast<std::size_t>(order[static_cast<std::size_t>(s)])];
+  }
   if (n_ == 0) return;
   double factorial = 1.0;
   for (int i = 2; i <= n_; ++i) factorial *= i;
@@ -52,7 +66,7 @@ double UniformSum::cdf(double s) const {
   double acc = 0.0;
   for (int k = 0; k < subsets_; ++k) {
     const double d = s - shift_[static_cast<std::size_t>(k)];
-    if (d <= 0.0) continue;
+    if (d <= 0.0) break;  // and every later subset's too (sorted shifts)
     double p = d;
     for (int i = 1; i < n_; ++i) p *= d;
     acc += sign_[static_cast<std::size_t>(k)] * p;

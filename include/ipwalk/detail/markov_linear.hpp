@@ -94,6 +94,7 @@ class LandingBounds {
 
   const std::vector<double>& edges_;
   int bins_;
+  std::vector<double> square_down_, square_up_;  ///< edges_[j]^2 rounded down / up
   Sum above_;  ///< upper bound on P(fall or state > j)
   Sum below_;  ///< upper bound on P(no fall and state <= j)
   double mass_ = 0.0;  ///< sum of the boxes' upper masses
