@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <deque>
 #include <limits>
+#include <utility>
 
 #include <Eigen/UmfPackSupport>
 
@@ -64,17 +65,17 @@ class RangeExtreme {
 /// sum of n nonnegative products in round-to-nearest is within a relative
 /// (n + 1) u / (1 - (n + 1) u) of the exact one (Higham, Accuracy and
 /// Stability, eq. 3.5), plus at most u_min / 2 per product that underflows:
-/// one widening at the end instead of two per term. `value(j)` is the
-/// extreme of the values item j may reach.
-template <class Value>
-double apply_row(const ChainRow& r, const Value& value, Sense sense) {
+/// one widening at the end instead of two per term. `term(j)` is item j's
+/// mass and the extreme of the values it may reach.
+template <class Term>
+double apply_row(const ChainRow& r, const Term& term, Sense sense) {
   double acc = 0.0, worst = 0.0;
   int terms = 0;
   for (std::size_t j = 0; j < r.items.size(); ++j) {
-    const double v = value(j);
+    const auto [mass, v] = term(j);
     if (v == 0.0) continue;  // an exact zero term (keeps a proved 0 exactly 0)
     if (sense == Sense::max && v == kInf) return kInf;
-    acc += r.items[j].mass * v;
+    acc += mass * v;
     worst = std::max(worst, v);
     ++terms;
   }
@@ -90,7 +91,7 @@ double apply_row(const ChainRow& r, const Value& value, Sense sense) {
 }
 
 double apply_row(const ChainRow& r, const RangeExtreme& ext, Sense sense) {
-  return apply_row(r, [&](std::size_t j) { return ext(r.items[j].lo, r.items[j].hi); }, sense);
+  return apply_row(r, [&](std::size_t j) { return std::pair{r.items[j].mass, ext(r.items[j].lo, r.items[j].hi)}; }, sense);
 }
 
 std::vector<char> bool_mask(std::size_t n) { return std::vector<char>(n, 0); }
@@ -317,20 +318,31 @@ std::vector<double> iterate_horizon(const std::vector<ChainRow>& rows, const Abs
   // a round that changes nothing (bitwise) is a fixed point: every later
   // round returns the same vector, and the loop may stop there.
   const int all_applied = order.empty() ? 0 : distance[order.back()] - 1;
-  // Each item's table cells are fixed; only the table changes per round.
+  // Once all are applied, the rows in index order (one pass over memory).
+  std::vector<std::size_t> by_index = order;
+  std::sort(by_index.begin(), by_index.end());
+  // Each item's mass and table cells, packed: only the table changes per round.
+  struct Term {
+    double mass;
+    RangeExtreme::Query cells;
+  };
   RangeExtreme ext(v.size(), sense);
   std::vector<std::size_t> first(rows.size() + 1, 0);
   for (std::size_t i = 0; i < rows.size(); ++i) first[i + 1] = first[i] + rows[i].items.size();
-  std::vector<RangeExtreme::Query> cells(first.back());
+  std::vector<Term> packed(first.back());
   for (std::size_t i = 0; i < rows.size(); ++i)
-    for (std::size_t j = 0; j < rows[i].items.size(); ++j) cells[first[i] + j] = ext.query(rows[i].items[j].lo, rows[i].items[j].hi);
+    for (std::size_t j = 0; j < rows[i].items.size(); ++j) {
+      const ChainItem& it = rows[i].items[j];
+      packed[first[i] + j] = {it.mass, ext.query(it.lo, it.hi)};
+    }
   std::vector<double> next = v;
   for (int k = 0; k < steps; ++k) {
     ext.rebuild(v);
-    for (std::size_t i : order) {
+    for (std::size_t i : k >= all_applied ? by_index : order) {
       if (distance[i] > k + 1) break;
-      const RangeExtreme::Query* row_cells = cells.data() + first[i];
-      next[i] = std::clamp(apply_row(rows[i], [&](std::size_t j) { return ext(row_cells[j]); }, sense), 0.0, 1.0);
+      const Term* row = packed.data() + first[i];
+      next[i] = std::clamp(apply_row(rows[i], [&](std::size_t j) { return std::pair{row[j].mass, ext(row[j].cells)}; }, sense),
+                           0.0, 1.0);
     }
     std::swap(v, next);
     if (k >= all_applied && v == next) break;
