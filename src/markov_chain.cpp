@@ -508,11 +508,6 @@ std::pair<double, double> fall_share(const FallThresholds& t, const Interval& dp
   return {std::max(0.0, R::down(R::down(falls) / width)), std::min(1.0, R::up(1.0 - R::down(free / width)))};
 }
 
-/// One bin's rows from linearised boxes (markov_linear.hpp): dw, dphi, dp in
-/// `linear_*_pieces` pieces (and, under `uniform`, each leg piece random
-/// within it). A box whose enclosures are not finite (where a step cannot be
-/// evaluated) is classified by process_box instead; the mass its rounded-down
-/// pieces leave over may do anything.
 /// The linearised boxes of one leg piece and one piece of dw: halved (up to
 /// three times) where the table's command moves across the measured speeds
 /// by more than a quarter of the actuation errors, as the derivatives

@@ -975,7 +975,7 @@ void add_study_commands(CLI::App& app, const OptionKit& k, Commands& c) {
   c.markov->add_option("--threads", k.a.markov.threads, "threads (0 = all cores)")->check(k.threads);
   c.markov->add_option("--transitions", k.a.transitions,
                        "linear (default: the next speed's law between two sums of uniforms) or boxes (each sub-box's mass on its range)");
-  c.markov->add_option("--linear-speed-pieces", k.a.markov.linear_speed_pieces, "linear: pieces of dw per bin, halved where the command moves (default 4)");
+  c.markov->add_option("--linear-speed-pieces", k.a.markov.linear_speed_pieces, "linear: pieces of dw per bin, halved up to 3 times where the command moves (default 8)");
   c.markov->add_option("--linear-angle-pieces", k.a.markov.linear_angle_pieces, "linear: pieces of dphi (default 6)");
   c.markov->add_option("--linear-push-pieces", k.a.markov.linear_push_pieces, "linear: pieces of dp (default 1)");
   c.markov->add_option("--speed-pieces", k.a.markov.speed_error_pieces, "pieces of the speed error dw per bin (default 8)");
