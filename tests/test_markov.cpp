@@ -89,15 +89,11 @@ TEST(MarkovEnclosure, RandomPointsOfSubBoxesLieInside) {
 
 MarkovOptions small(int bins);
 
-/// Random closed-loop steps from each bin land where the chain's rows say
-/// they may, and the sampled fall frequency lies between the rows' proved
-/// fall masses (sure falls of the optimistic row, sure or undecided falls of
-/// the pessimistic one), within 5 standard errors.
-// Hand-made chains with known horizon probabilities: a ladder 0 -> 1 -> ...
-// -> 9 -> fall (bin 0 falls at step 10 exactly, not before), and a bin that
-// falls or stays with probability 1/2 each (P(fall within k) = 1 - 2^-k).
-// The iteration may stop early only at a true fixed point, so both must come
-// out as the exact answers, whatever the horizon.
+/// Hand-made chains with known horizon probabilities: a ladder 0 -> 1 -> ...
+/// -> 9 -> fall (bin 0 falls at step 10 exactly, not before), and a bin that
+/// falls or stays with probability 1/2 each (P(fall within k) = 1 - 2^-k).
+/// The iteration may stop early only at a true fixed point, so both must come
+/// out as the exact answers, whatever the horizon.
 TEST(MarkovSolve, HorizonOfHandMadeChainsIsExact) {
   using detail::Sense;
   const int n = 10;
@@ -128,6 +124,10 @@ TEST(MarkovSolve, HorizonOfHandMadeChainsIsExact) {
   }
 }
 
+/// Random closed-loop steps from each bin land where the chain's rows say
+/// they may, and the sampled fall frequency lies between the rows' proved
+/// fall masses (sure falls of the optimistic row, sure or undecided falls of
+/// the pessimistic one), within 5 standard errors.
 TEST(MarkovChain, SampledStepsAgreeWithTheRows) {
   const Config c = paper_config();
   const ControllerTable table = constant_p6();
