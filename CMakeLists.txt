@@ -84,6 +84,12 @@ add_library(ipwalk_core
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   set_source_files_properties(src/interval.cpp src/closed_loop.cpp PROPERTIES COMPILE_OPTIONS --param=max-inline-insns-single=200)
 endif()
+# The Markov chain's CDF loops (a sum of uniforms' CDF over a run of bins): vectorised (SSE2, the
+# lanes doing the scalar arithmetic) only with the dynamic cost model, and only if the compiler may
+# compute d^n where d = max(s - shift, 0) without branches, i.e. ignore floating-point traps.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set_source_files_properties(src/uniform_sum.cpp src/markov_linear.cpp PROPERTIES COMPILE_OPTIONS "-fvect-cost-model=dynamic;-fno-trapping-math")
+endif()
 # The vector paths, each entered only after a run-time CPU check: the simulator's (8 runs in the
 # lanes of two AVX2 registers) and the design engine's (4 step angles in one); the two translation
 # units built with -mavx2 (without -mfma: no contraction, each lane is the scalar path's arithmetic).

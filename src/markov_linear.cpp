@@ -19,6 +19,9 @@ using R = OutwardRounding;
 /// Derivatives in the true speed (slot 0), the applied push-off (1), the
 /// applied step angle (2) and the true leg length (3).
 using Jet4 = ceres::Jet<Interval, 4>;
+/// ... in the applied step angle (0) and the true leg length (1), which alone
+/// the geometry depends on.
+using Jet2 = ceres::Jet<Interval, 2>;
 
 /// Error bounds of a sum-of-uniforms CDF above this are not worth its terms:
 /// the narrowest term is then taken as a shift.
@@ -108,9 +111,7 @@ Linearised linearise(const Interval& centre, const Interval& adversarial, const 
 /// The quantities of one step: the squared next speed (eq. 3) and the four
 /// failure margins (eqs. 4-6), the one model evaluated on T.
 template <typename T>
-std::array<T, 1 + kFailureModeCount> quantities(const T& speed, const T& push, const T& angle, const T& leg,
-                                                const Walker& walker) {
-  const StepGeometry<T> g = step_geometry(angle, leg, walker);
+std::array<T, 1 + kFailureModeCount> quantities(const T& speed, const T& push, const StepGeometry<T>& g) {
   const Swing<T> s = swing_down(speed, g);                // eq. 1
   const T plus = speed_after_strike(s, push, g);          // eq. 2
   const std::array<T, kFailureModeCount> m = failure_margins(s, plus, push, g);
@@ -130,11 +131,11 @@ struct Law {
   /// Argument of U's CDF below which P(U <= arg) <= P(y < t): strictly less than t - shift.
   double arg_below(double t_down) const { return R::down(t_down - shift_hi); }
   double arg_at_most(double t_up) const { return R::up(t_up - shift_lo); }
-  double below(double t_down) const { return std::max(0.0, hi.cdf(arg_below(t_down)) - hi.error()); }
-  double at_most(double t_up) const {
-    const double f = lo.cdf(arg_at_most(t_up));
-    return f >= 1.0 ? 1.0 : std::min(1.0, R::up(f + lo.error()));
-  }
+  double below(double t_down) const { return below_of(hi.cdf(arg_below(t_down))); }
+  double at_most(double t_up) const { return at_most_of(lo.cdf(arg_at_most(t_up))); }
+  /// ... from U's (L's) computed CDF at that argument.
+  double below_of(double f) const { return std::max(0.0, f - hi.error()); }
+  double at_most_of(double f) const { return f >= 1.0 ? 1.0 : std::min(1.0, R::up(f + lo.error())); }
 };
 
 }  // namespace
@@ -143,6 +144,16 @@ void LandingBounds::Sum::add(std::size_t j, double x) {
   if (x == 0.0) return;
   direct[j] += x;
   ++direct_count[j];
+}
+
+void LandingBounds::Sum::add_many(std::size_t from, const double* x, std::size_t count) {
+  // As add(from + i, x[i]) for each i: adding 0 leaves the sum as it is.
+  double* d = direct.data() + from;
+  int* c = direct_count.data() + from;
+  for (std::size_t i = 0; i < count; ++i) {
+    d[i] += x[i];
+    c[i] += x[i] != 0.0 ? 1 : 0;
+  }
 }
 
 void LandingBounds::Sum::add_run(std::size_t from, std::size_t to, double x) {
@@ -198,15 +209,23 @@ std::optional<BoxLaw> box_law(const Config& config, const ControllerTable& table
   const ControlHull slope = table.slope_hull(measured.lower(), measured.upper());
   const Interval push = hull.push_off + box.push_off, angle = hull.step_angle + box.step_angle;
   const Interval leg = Interval(walker.leg_length) + box.leg;
-  const auto over = quantities(Jet4(box.speed, 0), Jet4(push, 1), Jet4(angle, 2), Jet4(leg, 3), walker);
+  // The geometry depends on the angle and the leg only: its derivatives in
+  // those two, moved to their slots of Jet4.
+  const StepGeometry<Jet4> g = map_geometry<Jet4>(step_geometry(Jet2(angle, 0), Jet2(leg, 1), walker), [](const Jet2& x) {
+    Jet4 y(x.a);
+    y.v[2] = x.v[0];
+    y.v[3] = x.v[1];
+    return y;
+  });
+  const auto over = quantities(Jet4(box.speed, 0), Jet4(push, 1), g);
   // The centre: the real-valued interpolant at the centre's measured speed.
   using boost::numeric::median;
   const double w_c = median(box.speed), dl_c = median(box.leg), dp_c = median(box.push_off),
                da_c = median(box.step_angle), dw_c = median(box.speed_error);
   const Interval measured_c = Interval(w_c) + Interval(dw_c);
   const ControlHull u_c = table.hull(measured_c.lower(), measured_c.upper());
-  const auto at_c = quantities(Interval(w_c), u_c.push_off + Interval(dp_c), u_c.step_angle + Interval(da_c),
-                               Interval(walker.leg_length) + Interval(dl_c), walker);
+  const auto at_c = quantities(Interval(w_c), u_c.push_off + Interval(dp_c),
+                               step_geometry(u_c.step_angle + Interval(da_c), Interval(walker.leg_length) + Interval(dl_c), walker));
   for (std::size_t q = 0; q < over.size(); ++q)
     if (!finite(over[q]) || !finite(at_c[q])) return std::nullopt;
   // The robot's double-precision interpolation differs from the real one by
@@ -272,6 +291,14 @@ bool LandingBounds::add_linear(const Config& config, const ControllerTable& tabl
     }
     return lo;
   };
+  // A sum's CDF at the arguments of states [from, to), in one pass (scratch_).
+  const auto cdfs = [&](const UniformSum& sum, std::size_t from, std::size_t to, auto arg) {
+    scratch_.resize(2 * (to - from));
+    double* args = scratch_.data() + (to - from);
+    for (std::size_t j = from; j < to; ++j) args[j - from] = arg(j);
+    sum.cdf(args, scratch_.data(), to - from);
+    return scratch_.data();
+  };
   // Landings lie in states landing_lo..landing_hi (the box enclosure): all
   // below the next edge from landing_hi on, none below landing_lo.
   const auto top = static_cast<std::size_t>(std::clamp(box.landing_hi, 0, bins_));
@@ -282,8 +309,12 @@ bool LandingBounds::add_linear(const Config& config, const ControllerTable& tabl
   // Upper bound on P(fall or state > j): all of the mass below U's support,
   // only the falls above it.
   above_.add_run(0, a0, mass_hi);
-  for (std::size_t j = a0; j < a1; ++j)
-    above_.add(j, R::up(mass_hi * std::min(1.0, R::up(R::up(1.0 - next.below(t_down(j))) + fall_hi))));
+  if (a1 > a0) {
+    double* x = cdfs(next.hi, a0, a1, [&](std::size_t j) { return next.arg_below(t_down(j)); });
+    for (std::size_t i = 0; i < a1 - a0; ++i)
+      x[i] = R::up(mass_hi * std::min(1.0, R::up(R::up(1.0 - next.below_of(x[i])) + fall_hi)));
+    above_.add_many(a0, x, a1 - a0);
+  }
   above_.add_run(std::max(a0, a1), n + 1, fall_hi > 0.0 ? R::up(mass_hi * fall_hi) : 0.0);
   // Upper bound on P(no fall and state <= j): nothing below L's support.
   const double land_hi = R::up(1.0 - fall_lo);
@@ -294,7 +325,11 @@ bool LandingBounds::add_linear(const Config& config, const ControllerTable& tabl
     return arg > 0.0 || (point && arg >= 0.0);
   }));
   const std::size_t b1 = first([&](std::size_t j) { return next.arg_at_most(t_up(j)) >= next.lo.total(); });
-  for (std::size_t j = b0; j < b1; ++j) below_.add(j, R::up(mass_hi * std::min(next.at_most(t_up(j)), land_hi)));
+  if (b1 > b0) {
+    double* x = cdfs(next.lo, b0, b1, [&](std::size_t j) { return next.arg_at_most(t_up(j)); });
+    for (std::size_t i = 0; i < b1 - b0; ++i) x[i] = R::up(mass_hi * std::min(next.at_most_of(x[i]), land_hi));
+    below_.add_many(b0, x, b1 - b0);
+  }
   below_.add_run(std::max(b0, b1), n + 1, R::up(mass_hi * std::min(1.0, land_hi)));
   // For the optimistic row: the proved falls, and the rest of the undecided
   // mass as landings in the box's support, states b0..a1.

@@ -75,4 +75,50 @@ double UniformSum::cdf(double s) const {
   return f < 0.0 ? 0.0 : f > 1.0 ? 1.0 : f;
 }
 
+namespace {
+
+/// The signed terms of one subset added to acc[i]: (s_i - shift)_+^N. A term
+/// the scalar loop stops before (s_i - shift <= 0) adds +-0 here, which
+/// leaves acc[i] (never -0) unchanged.
+template <int N>
+void add_terms(const double* s, double* acc, std::size_t count, double shift, double sign) {
+  for (std::size_t i = 0; i < count; ++i) {
+    const double d = std::max(s[i] - shift, 0.0);
+    double p = d;  // d^N, multiplied in the scalar loop's order
+    if constexpr (N > 1) p *= d;
+    if constexpr (N > 2) p *= d;
+    if constexpr (N > 3) p *= d;
+    acc[i] += sign * p;
+  }
+}
+
+}  // namespace
+
+void UniformSum::cdf(const double* s, double* out, std::size_t count) const {
+  if (n_ == 0) {
+    for (std::size_t i = 0; i < count; ++i) out[i] = cdf(s[i]);
+    return;
+  }
+  for (std::size_t i = 0; i < count; ++i) out[i] = 0.0;
+  // Points before `start` add nothing from subset k on (s - shift <= 0 for
+  // this shift, so for every later, larger one): for increasing s, each
+  // subset's loop runs over the points whose scalar loop reaches it.
+  std::size_t start = 0;
+  for (int k = 0; k < subsets_; ++k) {
+    const double shift = shift_[static_cast<std::size_t>(k)], sign = sign_[static_cast<std::size_t>(k)];
+    while (start < count && !(s[start] - shift > 0.0)) ++start;
+    const std::size_t rest = count - start;
+    switch (n_) {
+      case 1: add_terms<1>(s + start, out + start, rest, shift, sign); break;
+      case 2: add_terms<2>(s + start, out + start, rest, shift, sign); break;
+      case 3: add_terms<3>(s + start, out + start, rest, shift, sign); break;
+      default: add_terms<4>(s + start, out + start, rest, shift, sign); break;
+    }
+  }
+  for (std::size_t i = 0; i < count; ++i) {
+    const double f = out[i] * scale_;
+    out[i] = !(s[i] > 0.0) ? 0.0 : s[i] >= total_ ? 1.0 : f < 0.0 ? 0.0 : f > 1.0 ? 1.0 : f;
+  }
+}
+
 }  // namespace ipwalk::detail

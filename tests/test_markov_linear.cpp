@@ -2,6 +2,8 @@
 // and the sums of uniforms under them (detail/uniform_sum.hpp): each bound
 // is tried against sampled double-precision steps.
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <cmath>
 #include <random>
 #include <vector>
@@ -78,6 +80,30 @@ TEST(UniformSum, MatchesMonteCarloAndItsRoundingBound) {
   }
   EXPECT_THROW(UniformSum({1.0, 0.0}), std::invalid_argument);
   EXPECT_THROW(UniformSum({1.0, 1.0, 1.0, 1.0, 1.0}), std::invalid_argument);
+}
+
+/// The batch CDF (the chain's landing loops) is the scalar one bitwise, for
+/// every term count, at points in order and out of it, at and beyond both
+/// ends of the support, and at NaN.
+TEST(UniformSum, BatchCdfIsTheScalarCdfBitwise) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (int trial = 0; trial < 400; ++trial) {
+    std::vector<double> a(static_cast<std::size_t>(trial % 5));
+    for (double& x : a) x = std::pow(10.0, -4.0 * unit(rng));
+    const UniformSum sum(a);
+    std::vector<double> s(1 + trial % 97);
+    for (double& x : s) x = (1.4 * unit(rng) - 0.2) * std::max(sum.total(), 1.0);
+    if (trial % 2 == 0) std::sort(s.begin(), s.end());
+    if (trial % 7 == 0) s.front() = std::nan("");
+    if (trial % 11 == 0) s.back() = sum.total();
+    if (trial % 13 == 0) s.back() = 0.0;
+    std::vector<double> out(s.size(), -1.0);
+    sum.cdf(s.data(), out.data(), s.size());
+    for (std::size_t i = 0; i < s.size(); ++i)
+      EXPECT_EQ(std::bit_cast<std::uint64_t>(out[i]), std::bit_cast<std::uint64_t>(sum.cdf(s[i])))
+          << "trial " << trial << " s " << s[i] << ": " << out[i] << " vs " << sum.cdf(s[i]);
+  }
 }
 
 /// The chain's state of a next speed (bin_of): bins 0..N-1, exit N.

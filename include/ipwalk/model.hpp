@@ -139,6 +139,14 @@ StepGeometry<T> step_geometry(const T& step_angle, const T& leg_length, const Wa
                          sin_twice / mass_leg};
 }
 
+/// A geometry with `f` applied to each of its quantities (e.g. to move the
+/// derivatives of a Jet in angle and leg length into a wider Jet).
+template <typename U, typename T, typename F>
+StepGeometry<U> map_geometry(const StepGeometry<T>& g, F f) {
+  return StepGeometry<U>{f(g.drop),     f(g.cos_twice),       f(g.sin_twice), f(g.flight_limit),
+                         f(g.mass_leg), f(g.fall_back_limit), f(g.push_gain)};
+}
+
 /// Result of one step from mid-stance to mid-stance. Margins are signed,
 /// positive = safe; a margin <= 0 means the step fails in that mode.
 template <typename T>

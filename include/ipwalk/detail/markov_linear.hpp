@@ -83,6 +83,7 @@ class LandingBounds {
     std::vector<int> direct_count, run_count;
     explicit Sum(std::size_t n) : direct(n), runs(n + 1), direct_count(n), run_count(n + 1) {}
     void add(std::size_t j, double x);
+    void add_many(std::size_t from, const double* x, std::size_t count);  ///< add(from + i, x[i])
     void add_run(std::size_t from, std::size_t to, double x);  ///< states [from, to)
     std::vector<double> finish(double margin) const;           ///< 0 exactly where nothing was added
   };
@@ -102,6 +103,7 @@ class LandingBounds {
   std::vector<ChainItem> undecided_;  ///< per box: mass that may fall or land, its landing states
   int support_lo_, support_hi_ = 0;  ///< the states any landing can reach
   int contributions_ = 0;
+  std::vector<double> scratch_;  ///< add_linear's CDF arguments and values
 };
 
 }  // namespace ipwalk::detail

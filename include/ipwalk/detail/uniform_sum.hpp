@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <vector>
 
 namespace ipwalk::detail {
@@ -27,6 +28,9 @@ class UniformSum {
   /// F(s) in double precision, clamped to [0, 1]; exactly 0 for s <= 0 and
   /// exactly 1 for s >= total() (n = 0: 1 for s >= 0, else 0).
   double cdf(double s) const;
+  /// cdf(s[i]) into out[i] for i < count, bitwise the scalar values: the
+  /// same terms in the same order, a loop the compiler can vectorise.
+  void cdf(const double* s, double* out, std::size_t count) const;
   /// A bound on |cdf(s) - F(s)| for every s (0 for n = 0).
   double error() const { return error_; }
   /// An upper bound on sum a_i: above it F is exactly 1.
