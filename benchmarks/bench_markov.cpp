@@ -39,13 +39,13 @@ BENCHMARK(BM_Markov)->Arg(500)->Arg(2000)->Unit(benchmark::kMillisecond)->Iterat
 /// The chain of one leg-length stratum.
 void BM_MarkovChain(benchmark::State& state) {
   const MarkovOptions o = options(static_cast<int>(state.range(0)));
-  for (auto _ : state) benchmark::DoNotOptimize(detail::build_chain(paper(), nlp_table(), o, 0));
+  for (auto _ : state) benchmark::DoNotOptimize(detail::build_chain(paper(), nlp_table(), o, detail::leg_strata(paper().disturbance, o.leg_pieces)[0]));
 }
 BENCHMARK(BM_MarkovChain)->Arg(2000)->Unit(benchmark::kMillisecond)->Iterations(1);
 
 /// One sparse solve (I - Q) t = 1 with UMFPACK on the midpoint chain.
 void BM_MarkovSparseSolve(benchmark::State& state) {
-  static const detail::IntervalChain chain = detail::build_chain(paper(), nlp_table(), options(2000), 0);
+  static const detail::IntervalChain chain = detail::build_chain(paper(), nlp_table(), options(2000), detail::leg_strata(paper().disturbance, 6)[0]);
   const std::vector<char> none(static_cast<std::size_t>(chain.bins) + 2, 0);
   for (auto _ : state) benchmark::DoNotOptimize(detail::expected_steps_point(chain.estimate, none));
   state.counters["nonzeros"] = static_cast<double>(chain.estimate.nonZeros());

@@ -131,6 +131,10 @@ void check(const MarkovOptions& o) {
     if (v < 1 || v > MarkovOptions::kMaxLinearPieces)
       throw InputError(std::string("markov: ") + name + " must be in [1, " + std::to_string(MarkovOptions::kMaxLinearPieces) +
                        "], got " + std::to_string(v));
+  if (!std::isfinite(o.refine_ratio) || (o.refine_ratio != 0.0 && !(o.refine_ratio >= 1.0)))
+    throw InputError("markov: --refine-ratio must be 0 (never split) or a finite number >= 1, got " + text(o.refine_ratio));
+  if (o.max_leg_pieces < 1 || o.max_leg_pieces > 1024)
+    throw InputError("markov: --max-leg-pieces must be in [1, 1024], got " + std::to_string(o.max_leg_pieces));
   if (o.refine_depth < 0 || o.refine_depth > 30)
     throw InputError("markov: refine_depth must be in [0, 30], got " + std::to_string(o.refine_depth));
 }
@@ -155,6 +159,121 @@ MarkovReport unknown(MarkovReport r, double speed_max, std::chrono::steady_clock
 
 }  // namespace
 
+namespace {
+
+/// One leg-length stratum (all of D under `uniform`): its dl, its probability
+/// and the per-bin bounds of its chain.
+struct Stratum {
+  Interval leg, weight;
+  StratumAnswer answer;
+};
+
+/// The strata's per-bin bounds averaged (weights: their probabilities), and
+/// those averaged over a uniform start speed.
+struct Mixture {
+  std::vector<MarkovBounds> fall, goal, horizon;
+  MarkovBounds mean_fall, mean_goal, mean_horizon;
+};
+
+Mixture mix(const std::vector<Stratum>& strata, const std::vector<double>& edges) {
+  const std::size_t n = edges.size() - 1;
+  Mixture m;
+  Mean mf, mg, mh;
+  for (std::size_t i = 0; i < n; ++i) {
+    Mean f, g, h;
+    for (const Stratum& s : strata) {
+      f.add(s.weight, s.answer.fall[i]);
+      g.add(s.weight, s.answer.goal[i]);
+      h.add(s.weight, s.answer.horizon[i]);
+    }
+    m.fall.push_back(f.bounds());
+    m.goal.push_back(g.bounds());
+    m.horizon.push_back(h.bounds());
+    const Interval w = share(edges[i], edges[i + 1], edges.back());  // uniform start speed
+    mf.add(w, m.fall.back());
+    mg.add(w, m.goal.back());
+    mh.add(w, m.horizon.back());
+  }
+  m.mean_fall = mf.bounds();
+  m.mean_goal = mg.bounds();
+  m.mean_horizon = {std::max(0.0, mh.lo), mh.est, std::min(1.0, mh.hi)};
+  return m;
+}
+
+/// What the strata share: the scaled config, the table, the options, the
+/// verifier's proved bins, the deadline and the goal set.
+struct StrataWork {
+  const Config& config;
+  const ControllerTable& table;
+  const MarkovOptions& options;
+  const std::vector<detail::ProvedBin>& proved;
+  const Deadline& limit;
+  const std::optional<Range>& goal;
+};
+
+/// The answers of the strata of `legs`: their chains one after the other
+/// (each in parallel over its bins), then their solves side by side (each
+/// serial). Empty if the deadline passed before every chain was done.
+std::vector<StratumAnswer> solve_strata(const StrataWork& w, const std::vector<Interval>& legs, const char* stage,
+                                        std::vector<double>& edges, MarkovReport& r) {
+  const auto t0 = std::chrono::steady_clock::now();
+  StageProgress building(w.options.progress, stage, legs.size() * static_cast<std::size_t>(w.options.bins));
+  std::vector<detail::IntervalChain> chains;
+  for (const Interval& leg : legs) {
+    chains.push_back(detail::build_chain(w.config, w.table, w.options, leg, w.proved, &w.limit, &building));
+    if (!chains.back().complete) return {};
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  std::vector<StratumAnswer> answers(legs.size());
+  detail::parallel_for(answers.size(), w.options.threads,
+                       [&](std::size_t s) { answers[s] = solve_stratum(chains[s], w.options, w.goal); });
+  r.chain_seconds += std::chrono::duration<double>(t1 - t0).count();
+  r.solve_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  edges = chains.front().edges;
+  return answers;
+}
+
+/// The stratum whose bounds on the mean steps to a fall (uniform start)
+/// leave the widest gap in the mixture's: weight times (upper - lower).
+std::size_t widest_stratum(const std::vector<Stratum>& strata, const std::vector<double>& edges) {
+  std::size_t best = 0;
+  double widest = -1.0;
+  for (std::size_t k = 0; k < strata.size(); ++k) {
+    const MarkovBounds b = mix({Stratum{strata[k].leg, Interval(1.0), strata[k].answer}}, edges).mean_fall;
+    const double gap = strata[k].weight.upper() * (b.upper - b.lower);
+    if (gap > widest) {
+      widest = gap;
+      best = k;
+    }
+  }
+  return best;
+}
+
+/// Splits the widest strata in two (equal halves of dl) while the bounds on
+/// the mean steps to a fall are finite, further apart than a factor
+/// `refine_ratio`, and the strata fewer than `max_leg_pieces`; stops early
+/// (keeping what it has) where the deadline passes.
+void split_strata(const StrataWork& w, std::vector<Stratum>& strata, std::vector<double>& edges, MarkovReport& r) {
+  const MarkovOptions& o = w.options;
+  const double h = w.config.disturbance.leg_length;
+  while (o.refine_ratio > 0.0 && static_cast<int>(strata.size()) < o.max_leg_pieces) {
+    const MarkovBounds b = mix(strata, edges).mean_fall;
+    if (!(b.upper < kInf) || !(b.lower > 0.0) || b.upper <= o.refine_ratio * b.lower) return;
+    const std::size_t k = widest_stratum(strata, edges);
+    const Interval leg = strata[k].leg;
+    const double mid = 0.5 * (leg.lower() + leg.upper());
+    if (!(leg.lower() < mid && mid < leg.upper())) return;
+    const std::vector<Interval> halves{Interval(leg.lower(), mid), Interval(mid, leg.upper())};
+    std::vector<StratumAnswer> answers = solve_strata(w, halves, "markov: splitting a leg-length stratum", edges, r);
+    if (answers.empty()) return;
+    strata[k] = {halves[0], share(leg.lower(), mid, 2 * h), std::move(answers[0])};
+    strata.insert(strata.begin() + static_cast<std::ptrdiff_t>(k) + 1,
+                  Stratum{halves[1], share(mid, leg.upper(), 2 * h), std::move(answers[1])});
+  }
+}
+
+}  // namespace
+
 MarkovReport markov(const Config& config, const ControllerTable& table, const MarkovOptions& options) {
   require_subnormals();
   check(options);
@@ -174,56 +293,32 @@ MarkovReport markov(const Config& config, const ControllerTable& table, const Ma
     r.goal_set = verify(config, table, *options.target, v).goal_set;
   }
   const bool paper = options.distribution == MarkovDistribution::paper && c.disturbance.leg_length > 0.0;
-  const int strata = paper ? options.leg_pieces : 1;
-  std::vector<Mean> fall(static_cast<std::size_t>(options.bins)), goal(fall.size()), horizon(fall.size());
-  std::vector<double> edges;
+  const std::vector<Interval> legs = paper ? detail::leg_strata(c.disturbance, options.leg_pieces) : std::vector{Interval(0.0)};
   const std::vector<detail::ProvedBin> proved = detail::proved_fall_free(c, table, options, &limit);  // shared by the strata
-  // The chains one after the other (each in parallel over its bins), then
-  // the strata's solves side by side (each serial).
-  std::vector<detail::IntervalChain> chains;
-  const auto t0 = std::chrono::steady_clock::now();
-  StageProgress building(options.progress, "markov: building the chain", static_cast<std::size_t>(strata * options.bins));
-  for (int s = 0; s < strata && !r.timed_out; ++s) {
-    chains.push_back(detail::build_chain(c, table, options, s, proved, &limit, &building));
-    r.timed_out = !chains.back().complete;
-  }
-  const auto t1 = std::chrono::steady_clock::now();
+  const StrataWork work{c, table, options, proved, limit, r.goal_set};
+  std::vector<double> edges;
+  std::vector<StratumAnswer> answers = solve_strata(work, legs, "markov: building the chain", edges, r);
+  r.timed_out = answers.empty();
   if (r.timed_out) return unknown(std::move(r), c.limits.speed_max, start);
-  std::vector<StratumAnswer> answers(static_cast<std::size_t>(strata));
-  detail::parallel_for(answers.size(), options.threads,
-                       [&](std::size_t s) { answers[s] = solve_stratum(chains[s], options, r.goal_set); });
-  r.chain_seconds = std::chrono::duration<double>(t1 - t0).count();
-  r.solve_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
-  for (int s = 0; s < strata; ++s) {
-    // Stratum s of dl has probability (its width) / (2 dl).
-    const double h = c.disturbance.leg_length;
-    const Interval w = paper ? share(s == 0 ? -h : -h + 2 * h * s / strata, s == strata - 1 ? h : -h + 2 * h * (s + 1) / strata, 2 * h)
-                             : Interval(1.0);
-    const StratumAnswer& a = answers[static_cast<std::size_t>(s)];
-    for (std::size_t i = 0; i < fall.size(); ++i) {
-      fall[i].add(w, a.fall[i]);
-      goal[i].add(w, a.goal[i]);
-      horizon[i].add(w, a.horizon[i]);
-    }
-  }
-  edges = chains.front().edges;
-  Mean mf, mg, mh;
-  for (std::size_t i = 0; i < fall.size(); ++i) {
-    r.speeds.push_back(0.5 * (edges[i] + edges[i + 1]));
-    r.steps_to_fall.push_back(fall[i].bounds());
-    r.steps_to_goal.push_back(goal[i].bounds());
-    r.fall_within_horizon.push_back(horizon[i].bounds());
-    const Interval w = share(edges[i], edges[i + 1], edges.back());  // uniform start speed
-    mf.add(w, r.steps_to_fall.back());
-    mg.add(w, r.steps_to_goal.back());
-    mh.add(w, r.fall_within_horizon.back());
-  }
-  r.mean_steps_to_fall = mf.bounds();
-  r.mean_steps_to_goal = mg.bounds();
-  r.fall_within_horizon_mean = {std::max(0.0, mh.lo), mh.est, std::min(1.0, mh.hi)};
+  // Stratum s of dl has probability (its width) / (2 dl).
+  const double h = c.disturbance.leg_length;
+  std::vector<Stratum> strata;
+  for (std::size_t s = 0; s < legs.size(); ++s)
+    strata.push_back({legs[s], paper ? share(legs[s].lower(), legs[s].upper(), 2 * h) : Interval(1.0), std::move(answers[s])});
+  if (paper) split_strata(work, strata, edges, r);
+  r.leg_strata = static_cast<int>(strata.size());
+  const Mixture m = mix(strata, edges);
+  for (std::size_t i = 0; i + 1 < edges.size(); ++i) r.speeds.push_back(0.5 * (edges[i] + edges[i + 1]));
+  r.steps_to_fall = m.fall;
+  r.steps_to_goal = m.goal;
+  r.fall_within_horizon = m.horizon;
+  r.mean_steps_to_fall = m.mean_fall;
+  r.mean_steps_to_goal = m.mean_goal;
+  r.fall_within_horizon_mean = m.mean_horizon;
   // Renewal: a walker restarted after each fall falls once per E[T] steps.
   const auto inverse = [](double x, bool up) { return x == kInf ? 0.0 : up ? R::up(1.0 / x) : R::down(1.0 / x); };
-  r.fall_per_step_steady = {inverse(mf.hi, false), inverse(mf.est, false), inverse(mf.lo, true)};
+  r.fall_per_step_steady = {inverse(m.mean_fall.upper, false), inverse(m.mean_fall.estimate, false),
+                            inverse(m.mean_fall.lower, true)};
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return r;
 }

@@ -594,8 +594,13 @@ std::vector<ProvedBin> proved_fall_free(const Config& config, const ControllerTa
   return proved;
 }
 
+std::vector<Interval> leg_strata(const Disturbance& disturbance, int pieces_count) {
+  return pieces(disturbance.leg_length, pieces_count);
+}
+
 IntervalChain build_chain(const Config& config, const ControllerTable& table, const MarkovOptions& options,
-                          int stratum, std::vector<ProvedBin> proved, const Deadline* deadline, StageProgress* progress) {
+                          const Interval& stratum_leg, std::vector<ProvedBin> proved, const Deadline* deadline,
+                          StageProgress* progress) {
   const int n = options.bins;
   const double smax = config.limits.speed_max;
   const Disturbance& d = config.disturbance;
@@ -605,8 +610,7 @@ IntervalChain build_chain(const Config& config, const ControllerTable& table, co
   chain.pessimistic.resize(static_cast<std::size_t>(n));
   chain.optimistic.resize(static_cast<std::size_t>(n));
   const bool leg_random = options.distribution == MarkovDistribution::uniform;
-  std::vector<Interval> legs = pieces(d.leg_length, options.leg_pieces);
-  if (!leg_random) legs = {legs[static_cast<std::size_t>(stratum)]};
+  const std::vector<Interval> legs = leg_random ? pieces(d.leg_length, options.leg_pieces) : std::vector{stratum_leg};
   const std::vector<Interval> speeds = pieces(d.speed, options.speed_error_pieces);
   const std::vector<Interval> angles = pieces(d.step_angle, options.angle_error_pieces);
   std::vector<std::vector<std::pair<int, double>>> estimate(static_cast<std::size_t>(n));

@@ -133,7 +133,7 @@ TEST(MarkovChain, SampledStepsAgreeWithTheRows) {
   const ControllerTable table = constant_p6();
   MarkovOptions o = small(50);
   o.distribution = MarkovDistribution::uniform;
-  const detail::IntervalChain chain = detail::build_chain(c, table, o, 0);
+  const detail::IntervalChain chain = detail::build_chain(c, table, o, detail::leg_strata(c.disturbance, o.leg_pieces)[0]);
   std::mt19937_64 rng(5);
   const Disturbance& d = c.disturbance;
   const int fall = chain.fall_state(), samples = 4000;
@@ -169,6 +169,7 @@ TEST(MarkovChain, SampledStepsAgreeWithTheRows) {
 MarkovOptions small(int bins) {
   MarkovOptions o;
   o.bins = bins;
+  o.refine_ratio = 0.0;  // the strata as given (the test of splitting sets it)
   return o;
 }
 
@@ -245,6 +246,17 @@ TEST(Markov, MonteCarloOfAnNlpTableAtTwiceTheBoxLiesInsideTheBounds) {
   o.angle_error_pieces = 4;
   o.refine_depth = 1;
   const MarkovReport r = markov(c, table, o);
+  EXPECT_EQ(r.leg_strata, o.leg_pieces);
+  // Split until the bounds on the mean steps to a fall are within 3/4 of
+  // their ratio, at most 12 strata: narrower, and still true.
+  const double ratio = r.mean_steps_to_fall.upper / r.mean_steps_to_fall.lower;
+  o.refine_ratio = 0.75 * ratio;
+  o.max_leg_pieces = 12;
+  const MarkovReport split = markov(c, table, o);
+  const double split_ratio = split.mean_steps_to_fall.upper / split.mean_steps_to_fall.lower;
+  EXPECT_GT(split.leg_strata, r.leg_strata);
+  EXPECT_TRUE(split_ratio <= o.refine_ratio || split.leg_strata == o.max_leg_pieces) << split_ratio;
+  EXPECT_LT(split_ratio, ratio);
   SimulateOptions s;
   s.runs = 4000;
   s.seed = 11;
@@ -252,9 +264,12 @@ TEST(Markov, MonteCarloOfAnNlpTableAtTwiceTheBoxLiesInsideTheBounds) {
   const double p = static_cast<double>(mc.falls) / mc.runs;
   EXPECT_GT(mc.falls, 100);
   EXPECT_LT(mc.falls, mc.runs);  // neither never nor always
-  EXPECT_LE(r.fall_within_horizon_mean.lower, p);
-  EXPECT_GE(r.fall_within_horizon_mean.upper, p);
-  EXPECT_GT(r.fall_within_horizon_mean.lower, 0.0);
+  for (const MarkovReport* x : {&r, &split}) {
+    SCOPED_TRACE(x->leg_strata);
+    EXPECT_LE(x->fall_within_horizon_mean.lower, p);
+    EXPECT_GE(x->fall_within_horizon_mean.upper, p);
+    EXPECT_GT(x->fall_within_horizon_mean.lower, 0.0);
+  }
 }
 
 TEST(Markov, TheSameWhateverTheThreadCount) {
@@ -313,6 +328,14 @@ TEST(Markov, BadOptionsAreRefusedNamingTheOption) {
   refused(o, "nan");
   o.scale = -1.0;
   refused(o, "--scale");
+  o = MarkovOptions{};
+  o.refine_ratio = 0.9;
+  refused(o, "--refine-ratio");
+  o.refine_ratio = std::numeric_limits<double>::infinity();
+  refused(o, "inf");
+  o = MarkovOptions{};
+  o.max_leg_pieces = 0;
+  refused(o, "--max-leg-pieces");
   EXPECT_THROW(markov_distribution_from_string("gauss"), InputError);
   EXPECT_EQ(markov_distribution_from_string("uniform"), MarkovDistribution::uniform);
 }
@@ -363,7 +386,8 @@ TEST(MarkovCli, BadInputExitsTwoNamingTheOptionAndValue) {
            {"--bins 0", "--bins"}, {"--bins -5", "-5"}, {"--bins 1000000", "1000000"}, {"--bins 2.5", "2.5"},
            {"--scale 0", "--scale"}, {"--scale nan", "nan"}, {"--scale -2", "-2"},
            {"--distribution gauss", "gauss"}, {"--transitions exact", "exact"},
-           {"--linear-angle-pieces 0", "linear_angle_pieces"}, {"--linear-speed-pieces 65", "65"}}) {
+           {"--linear-angle-pieces 0", "linear_angle_pieces"}, {"--linear-speed-pieces 65", "65"},
+           {"--refine-ratio 0.5", "0.5"}, {"--refine-ratio nan", "--refine-ratio"}, {"--max-leg-pieces 0", "--max-leg-pieces"}}) {
     EXPECT_EQ(run_cli("markov " + files + " " + args, out), 2) << args << ": " << out;
     EXPECT_NE(out.find(needle), std::string::npos) << args << ": " << out;
   }

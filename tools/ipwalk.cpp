@@ -390,7 +390,8 @@ int run_markov(const Config& config, Args a) {
   progress_done(a);
   if (r.timed_out) std::cout << "TIME LIMIT reached: the chain is unfinished, every bound below is unknown\n";
   std::cout << "markov " << a.table_path << ": " << r.bins << " bins, scale " << r.scale << ", distribution "
-            << to_string(r.distribution) << ", goal set " << range_text(r.goal_set) << "\n";
+            << to_string(r.distribution) << ", goal set " << range_text(r.goal_set) << ", " << r.leg_strata
+            << (r.leg_strata == 1 ? " leg-length stratum\n" : " leg-length strata\n");
   const auto row = [&](const char* what, const MarkovBounds& b, bool probability) {
     std::cout << "  " << what << ": [" << bound_text(b.lower, probability) << ", " << bound_text(b.upper, probability)
               << "] (estimate " << bound_text(b.estimate, probability) << ")\n";
@@ -406,7 +407,8 @@ int run_markov(const Config& config, Args a) {
     write_json(a.json_path, exported("ipwalk-markov", config, a.config_path,
                                      {{"table", a.table_path}, {"bins", a.markov.bins}, {"scale", a.markov.scale},
                                       {"distribution", to_string(a.markov.distribution)},
-                                      {"transitions", to_string(a.markov.transitions)}},
+                                      {"transitions", to_string(a.markov.transitions)},
+                                      {"refine_ratio", a.markov.refine_ratio}, {"leg_strata", r.leg_strata}},
                                      to_json(r)));
   }
   return r.timed_out ? 1 : 0;
@@ -983,6 +985,10 @@ void add_study_commands(CLI::App& app, const OptionKit& k, Commands& c) {
   c.markov->add_option("--leg-pieces", k.a.markov.leg_pieces, "leg-length strata (paper) or pieces (uniform) (default 6)");
   c.markov->add_option("--push-pieces", k.a.markov.push_error_pieces, "grid of the push-off error dp (default 12)");
   c.markov->add_option("--refine-depth", k.a.markov.refine_depth, "halvings of undecided sub-boxes (default 3)");
+  c.markov->add_option("--refine-ratio", k.a.markov.refine_ratio,
+                       "paper: split the leg-length stratum that widens the bounds on the mean steps to a fall most "
+                       "while they are finite and further apart than this factor (default 8; 0: never)");
+  c.markov->add_option("--max-leg-pieces", k.a.markov.max_leg_pieces, "paper: at most this many strata after splitting (default 24)");
   c.markov->add_option("--json", k.a.json_path, "write the bounds as JSON");
   k.time_limit(c.markov, k.a.markov.time_limit, "; an unfinished chain has unknown bounds, exit 1");
 

@@ -95,6 +95,11 @@ struct MarkovOptions {
   int speed_error_pieces = 8;      ///< pieces of the measurement error dw per bin (halved where the command moves)
   int angle_error_pieces = 6;      ///< pieces of the angle error dphi
   int leg_pieces = 6;              ///< dl: strata (paper) or per-step pieces (uniform)
+  /// paper: while the bounds on the mean steps to a fall are finite and
+  /// further apart than this factor, the stratum that widens them most is
+  /// split in two (its dl halved), up to max_leg_pieces strata (0: never).
+  double refine_ratio = 8.0;
+  int max_leg_pieces = 24;
   int push_error_pieces = 12;      ///< grid of the push-off error dp (plus the fall thresholds)
   int refine_depth = 3;            ///< halvings of a sub-box whose fall status stays undecided
   int horizon = 1000;              ///< steps of fall_within_horizon
@@ -128,6 +133,7 @@ struct MarkovReport {
   std::vector<MarkovBounds> steps_to_fall, steps_to_goal, fall_within_horizon;  ///< per bin
   MarkovBounds mean_steps_to_fall, mean_steps_to_goal, fall_within_horizon_mean, fall_per_step_steady;
   std::optional<Range> goal_set;
+  int leg_strata = 1;  ///< the leg-length strata the answers average (paper, after refine_ratio's splits)
   double chain_seconds = 0.0, solve_seconds = 0.0, seconds = 0.0;
   bool timed_out = false;  ///< the time limit left the chain unfinished: every bound unknown
 };

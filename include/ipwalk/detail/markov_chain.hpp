@@ -43,26 +43,32 @@ struct IntervalChain {
   int fall_state() const { return bins + 1; }
 };
 
-/// Per bin of `options.bins`: true where the verifier's closed-loop
-/// enclosure (closed_loop.hpp) proves every step from the bin over all of D
-/// fall-free. `config` is scaled.
-/// Past `deadline` (if given) bins are left unproved.
 /// A bin the verifier proved fall-free, with the next speeds it encloses.
 struct ProvedBin {
   bool fall_free = false;
   double next_lo = 0.0, next_hi = std::numeric_limits<double>::infinity();
 };
 
+/// Per bin of `options.bins`: fall_free where the verifier's closed-loop
+/// enclosure (closed_loop.hpp) proves every step from the bin over all of D
+/// fall-free. `config` is scaled. Past `deadline` (if given) bins are left
+/// unproved.
+
 std::vector<ProvedBin> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options,
                                    const Deadline* deadline = nullptr);
 
-/// The chain of stratum `stratum` (0 under `uniform`). `config` is scaled;
-/// `proved` from proved_fall_free (empty: computed here). Past `deadline`
-/// (if given) bins are left out and the chain is not `complete`; each bin
-/// done is told to `progress`.
+/// The `pieces` leg-length strata of equal probability: dl's pieces (the
+/// point 0 where dl is 0).
+std::vector<Interval> leg_strata(const Disturbance& disturbance, int pieces);
+
+/// The chain of the leg-length stratum `stratum_leg` (under `paper`; under
+/// `uniform` it is ignored and dl is random in `leg_pieces` pieces).
+/// `config` is scaled; `proved` from proved_fall_free (empty: computed
+/// here). Past `deadline` (if given) bins are left out and the chain is not
+/// `complete`; each bin done is told to `progress`.
 IntervalChain build_chain(const Config& config, const ControllerTable& table, const MarkovOptions& options,
-                          int stratum, std::vector<ProvedBin> proved = {}, const Deadline* deadline = nullptr,
-                          StageProgress* progress = nullptr);
+                          const Interval& stratum_leg, std::vector<ProvedBin> proved = {},
+                          const Deadline* deadline = nullptr, StageProgress* progress = nullptr);
 
 enum class Sense { min, max };
 
