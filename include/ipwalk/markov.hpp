@@ -29,8 +29,10 @@
 // length range is cut into `leg_pieces` strata of equal probability; within a
 // stratum dl is treated as unknown and fixed-or-varying (the chain's boxes
 // take the whole stratum, no mass is spread over it), which bounds every
-// fixed dl in it; the answers are the average over the strata (each has
-// probability 1 / leg_pieces exactly). simulate draws dp, dphi, dw from a
+// fixed dl in it; the answers are the average over the strata, each with
+// its probability (1 / leg_pieces at first; a stratum split in two halves of
+// its dl while refine_ratio asks, each half with half of it, enclosed as an
+// interval). simulate draws dp, dphi, dw from a
 // 2^21-level grid, not a continuum: a difference below 1e-6 in probability
 // per step, stated, not bounded.
 //
@@ -107,7 +109,8 @@ struct MarkovOptions {
   std::optional<double> target;    ///< ... verify's goal set of the table at S = 1 for this target
   int threads = 0;                 ///< 0 = all cores; the result does not depend on it
   /// Seconds (0: none). Past it the chain is left unfinished and every bound
-  /// is reported unknown: [0, inf] steps, [0, 1] probabilities.
+  /// is reported unknown: [0, inf] steps, [0, 1] probabilities; past it while
+  /// strata are being split, the strata done so far are reported.
   double time_limit = 0.0;
   ProgressReport progress{};         ///< told each stage's share done (empty: none)
   static constexpr int kMaxBins = 100000;
