@@ -217,21 +217,30 @@ std::optional<std::vector<double>> solve_policy(const std::vector<ChainRow>& row
   return std::vector<double>(x.data(), x.data() + size);
 }
 
-/// Best choice per item for the value vector v (ties keep the current one).
+/// Best choice per item for the value vector v: the first allowed state of
+/// the item's range with its extreme value, where that beats the current
+/// choice by more than a relative 1e-15 (else the current one stays). The
+/// tolerance must stay far below one step over the values: expected steps
+/// of 1e12 with a 1e-12 one left the policy a step from optimal, and its
+/// value failed the sub-solution check by that step. Range extremes over v
+/// with the states not allowed masked out: O(1) per item.
 bool improve(const std::vector<ChainRow>& rows, const std::vector<double>& v, const std::vector<char>& allowed,
              Sense sense, std::vector<std::vector<int>>& choice) {
+  std::vector<double> masked(v.size());
+  for (std::size_t s = 0; s < v.size(); ++s) masked[s] = allowed[s] ? v[s] : sense == Sense::min ? kInf : -kInf;
+  const RangeExtreme ext(masked, sense);
   bool changed = false;
   for (std::size_t i = 0; i < rows.size(); ++i) {
     for (std::size_t k = 0; k < choice[i].size(); ++k) {
       const ChainItem& it = rows[i].items[k];
-      int best = choice[i][k];
-      for (int j = it.lo; j <= it.hi; ++j) {
-        if (!allowed[static_cast<std::size_t>(j)]) continue;
-        const double x = v[static_cast<std::size_t>(j)], y = v[static_cast<std::size_t>(best)];
-        if (sense == Sense::min ? x < y * (1 - 1e-12) : x > y * (1 + 1e-12) + 1e-300) best = j;
-      }
-      changed = changed || best != choice[i][k];
-      choice[i][k] = best;
+      const double best = ext(it.lo, it.hi), now = v[static_cast<std::size_t>(choice[i][k])];
+      if (!(sense == Sense::min ? best < now * (1 - 1e-15) : best > now * (1 + 1e-15) + 1e-300)) continue;
+      for (int j = it.lo; j <= it.hi; ++j)
+        if (allowed[static_cast<std::size_t>(j)] && v[static_cast<std::size_t>(j)] == best) {
+          choice[i][k] = j;
+          changed = true;
+          break;
+        }
     }
   }
   return changed;
@@ -375,12 +384,16 @@ std::vector<double> expected_steps(const std::vector<ChainRow>& rows, const Abso
     if (!improve(rows, v, allowed, sense, choice)) break;
   }
   // Check the candidate; shrink (min) or inflate (max) it until it holds.
+  // Since t - Q t = 1 for the policy's value t, shrinking by a factor
+  // (1 - s) leaves a margin of s steps per row: it must outweigh the check's
+  // outward rounding, a relative ~1e-14 of the values (0.02 steps at 1e12),
+  // hence the fine steps between 1e-2 and 0.1.
   std::vector<double> proved(states, kInf);
   for (std::size_t s = 0; s < states; ++s)
     if (a.absorbing[s]) proved[s] = a.value[s];
   bool ok = false;
   if (best) {
-    for (double slack : {1e-9, 1e-6, 1e-3, 1e-1}) {
+    for (double slack : {1e-9, 1e-6, 1e-4, 1e-3, 1e-2, 2e-2, 4e-2, 7e-2, 0.1, 0.2, 0.5, 0.9, 0.99}) {
       std::vector<double> c = proved;
       for (std::size_t i = 0; i < n; ++i)
         if (index[i] >= 0) {

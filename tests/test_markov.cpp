@@ -124,6 +124,34 @@ TEST(MarkovSolve, HorizonOfHandMadeChainsIsExact) {
   }
 }
 
+/// A fall as rare as 1e-12 per step: two bins that fall with 1e-12 and
+/// 2e-12 and otherwise land anywhere in both. The least expected steps
+/// (the adversary always picks bin 1) are 1 / 2e-12 from bin 1 and one more
+/// step plus (1 - 1e-12) of that from bin 0; the greatest (always bin 0) are
+/// 1e12 and 1 + (1 - 2e-12) 1e12. The proved bounds must hold them and lie
+/// within a few per cent of them (the check's rounding is a relative 1e-14,
+/// about 0.01 steps here, against the one step per row it has to spare).
+TEST(MarkovSolve, ExpectedStepsOfARareFallAreProvedCloseToExact) {
+  using detail::Sense;
+  const double p0 = 1e-12, p1 = 2e-12;
+  std::vector<detail::ChainRow> rows(2);
+  rows[0].items = {{1.0 - p0, 0, 1}, {p0, 3, 3}};  // states: bins 0, 1, exit 2, fall 3
+  rows[1].items = {{1.0 - p1, 0, 1}, {p1, 3, 3}};
+  for (detail::ChainRow& r : rows) r.deficit = std::max(0.0, 1.0 - (r.items[0].mass + r.items[1].mass));
+  detail::Absorbing a{{0, 0, 1, 1}, {0.0, 0.0, 0.0, 0.0}};
+  const std::vector<double> lo = detail::expected_steps(rows, a, Sense::min);
+  a.value[2] = std::numeric_limits<double>::infinity();  // exit: never falls
+  const std::vector<double> hi = detail::expected_steps(rows, a, Sense::max);
+  const double lo1 = 1.0 / p1, lo0 = 1.0 + (1.0 - p0) * lo1, hi0 = 1.0 / p0, hi1 = 1.0 + (1.0 - p1) * hi0;
+  const std::vector<double> exact_lo{lo0, lo1}, exact_hi{hi0, hi1};
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_LE(lo[i], exact_lo[i] * (1 + 1e-9)) << i;
+    EXPECT_GE(lo[i], 0.95 * exact_lo[i]) << i;
+    EXPECT_GE(hi[i], exact_hi[i] * (1 - 1e-9)) << i;
+    EXPECT_LE(hi[i], 1.05 * exact_hi[i]) << i;
+  }
+}
+
 /// Random closed-loop steps from each bin land where the chain's rows say
 /// they may, and the sampled fall frequency lies between the rows' proved
 /// fall masses (sure falls of the optimistic row, sure or undecided falls of
