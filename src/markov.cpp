@@ -157,10 +157,6 @@ MarkovReport unknown(MarkovReport r, double speed_max, std::chrono::steady_clock
   return r;
 }
 
-}  // namespace
-
-namespace {
-
 /// One leg-length stratum (all of D under `uniform`): its dl, its probability
 /// and the per-bin bounds of its chain.
 struct Stratum {
