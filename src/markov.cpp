@@ -2,6 +2,7 @@
 // averaged over the leg-length strata and the start speed.
 #include "ipwalk/markov.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -92,7 +93,9 @@ struct Mean {
     est += 0.5 * (w.lower() + w.upper()) * b.estimate;
     if (b.upper != 0.0) hi = b.upper == kInf || hi == kInf ? kInf : R::up(hi + R::up(w.upper() * b.upper));
   }
-  MarkovBounds bounds() const { return {std::max(0.0, lo), est, hi}; }
+  /// The estimate kept inside the bounds (the weights' midpoints may sum to a
+  /// little over 1).
+  MarkovBounds bounds() const { return {std::max(0.0, lo), std::clamp(est, std::max(0.0, lo), hi), hi}; }
 };
 
 Interval share(double a, double b, double total) {
@@ -192,7 +195,8 @@ Mixture mix(const std::vector<Stratum>& strata, const std::vector<double>& edges
   }
   m.mean_fall = mf.bounds();
   m.mean_goal = mg.bounds();
-  m.mean_horizon = {std::max(0.0, mh.lo), mh.est, std::min(1.0, mh.hi)};
+  const double horizon_lo = std::max(0.0, mh.lo), horizon_hi = std::min(1.0, mh.hi);
+  m.mean_horizon = {horizon_lo, std::clamp(mh.est, horizon_lo, horizon_hi), horizon_hi};
   return m;
 }
 
@@ -248,7 +252,8 @@ std::size_t widest_stratum(const std::vector<Stratum>& strata, const std::vector
 /// Splits the widest strata in two (equal halves of dl) while the bounds on
 /// the mean steps to a fall are finite, further apart than a factor
 /// `refine_ratio`, and the strata fewer than `max_leg_pieces`; stops early
-/// (keeping what it has) where the deadline passes.
+/// (keeping what it has, and saying so in the report) where the deadline
+/// passes.
 void split_strata(const StrataWork& w, std::vector<Stratum>& strata, std::vector<double>& edges, MarkovReport& r) {
   const MarkovOptions& o = w.options;
   const double h = w.config.disturbance.leg_length;
@@ -261,7 +266,10 @@ void split_strata(const StrataWork& w, std::vector<Stratum>& strata, std::vector
     if (!(leg.lower() < mid && mid < leg.upper())) return;
     const std::vector<Interval> halves{Interval(leg.lower(), mid), Interval(mid, leg.upper())};
     std::vector<StratumAnswer> answers = solve_strata(w, halves, "markov: splitting a leg-length stratum", edges, r);
-    if (answers.empty()) return;
+    if (answers.empty()) {
+      r.splitting_cut_short = true;
+      return;
+    }
     strata[k] = {halves[0], share(leg.lower(), mid, 2 * h), std::move(answers[0])};
     strata.insert(strata.begin() + static_cast<std::ptrdiff_t>(k) + 1,
                   Stratum{halves[1], share(mid, leg.upper(), 2 * h), std::move(answers[1])});

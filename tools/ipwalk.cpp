@@ -391,7 +391,8 @@ int run_markov(const Config& config, Args a) {
   if (r.timed_out) std::cout << "TIME LIMIT reached: the chain is unfinished, every bound below is unknown\n";
   std::cout << "markov " << a.table_path << ": " << r.bins << " bins, scale " << r.scale << ", distribution "
             << to_string(r.distribution) << ", goal set " << range_text(r.goal_set) << ", " << r.leg_strata
-            << (r.leg_strata == 1 ? " leg-length stratum\n" : " leg-length strata\n");
+            << (r.leg_strata == 1 ? " leg-length stratum" : " leg-length strata")
+            << (r.splitting_cut_short ? " (the time limit stopped the splitting)\n" : "\n");
   const auto row = [&](const char* what, const MarkovBounds& b, bool probability) {
     std::cout << "  " << what << ": [" << bound_text(b.lower, probability) << ", " << bound_text(b.upper, probability)
               << "] (estimate " << bound_text(b.estimate, probability) << ")\n";
@@ -408,7 +409,8 @@ int run_markov(const Config& config, Args a) {
                                      {{"table", a.table_path}, {"bins", a.markov.bins}, {"scale", a.markov.scale},
                                       {"distribution", to_string(a.markov.distribution)},
                                       {"transitions", to_string(a.markov.transitions)},
-                                      {"refine_ratio", a.markov.refine_ratio}, {"leg_strata", r.leg_strata}},
+                                      {"refine_ratio", a.markov.refine_ratio}, {"leg_strata", r.leg_strata},
+                                      {"splitting_cut_short", r.splitting_cut_short}},
                                      to_json(r)));
   }
   return r.timed_out ? 1 : 0;

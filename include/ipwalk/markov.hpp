@@ -137,6 +137,7 @@ struct MarkovReport {
   MarkovBounds mean_steps_to_fall, mean_steps_to_goal, fall_within_horizon_mean, fall_per_step_steady;
   std::optional<Range> goal_set;
   int leg_strata = 1;  ///< the leg-length strata the answers average (paper, after refine_ratio's splits)
+  bool splitting_cut_short = false;  ///< the time limit stopped the splitting (the bounds hold, wider than asked)
   double chain_seconds = 0.0, solve_seconds = 0.0, seconds = 0.0;
   bool timed_out = false;  ///< the time limit left the chain unfinished: every bound unknown
 };
