@@ -201,11 +201,13 @@ Mixture mix(const std::vector<Stratum>& strata, const std::vector<double>& edges
 }
 
 /// What the strata share: the scaled config, the table, the options, the
-/// verifier's proved bins, the deadline and the goal set.
+/// verifier's proved bins over all of D (not under paper, where each
+/// stratum has its own), the deadline and the goal set.
 struct StrataWork {
   const Config& config;
   const ControllerTable& table;
   const MarkovOptions& options;
+  bool paper;
   const std::vector<detail::ProvedBin>& proved;
   const Deadline& limit;
   const std::optional<Range>& goal;
@@ -220,7 +222,9 @@ std::vector<StratumAnswer> solve_strata(const StrataWork& w, const std::vector<I
   StageProgress building(w.options.progress, stage, legs.size() * static_cast<std::size_t>(w.options.bins));
   std::vector<detail::IntervalChain> chains;
   for (const Interval& leg : legs) {
-    chains.push_back(detail::build_chain(w.config, w.table, w.options, leg, w.proved, &w.limit, &building));
+    // Under paper each stratum's own proof (its narrower dl proves more bins).
+    chains.push_back(detail::build_chain(w.config, w.table, w.options, leg, w.paper ? std::vector<detail::ProvedBin>{} : w.proved,
+                                         &w.limit, &building));
     if (!chains.back().complete) return {};
   }
   const auto t1 = std::chrono::steady_clock::now();
@@ -298,8 +302,8 @@ MarkovReport markov(const Config& config, const ControllerTable& table, const Ma
   }
   const bool paper = options.distribution == MarkovDistribution::paper && c.disturbance.leg_length > 0.0;
   const std::vector<Interval> legs = paper ? detail::leg_strata(c.disturbance, options.leg_pieces) : std::vector{Interval(0.0)};
-  const std::vector<detail::ProvedBin> proved = detail::proved_fall_free(c, table, options, &limit);  // shared by the strata
-  const StrataWork work{c, table, options, proved, limit, r.goal_set};
+  const std::vector<detail::ProvedBin> proved = paper ? std::vector<detail::ProvedBin>{} : detail::proved_fall_free(c, table, options, &limit);
+  const StrataWork work{c, table, options, paper, proved, limit, r.goal_set};
   std::vector<double> edges;
   std::vector<StratumAnswer> answers = solve_strata(work, legs, "markov: building the chain", edges, r);
   r.timed_out = answers.empty();

@@ -577,12 +577,29 @@ void linear_bin(const BinContext& c, const std::vector<Interval>& legs, ChainRow
 
 }  // namespace
 
+namespace {
+
+/// `config` with the leg-length errors of `leg` (dl in [a, b]) as its box:
+/// the walker's leg moved to the centre of the stratum, the half-width
+/// widened to cover both ends and the rounding of the moved leg (the closed
+/// loop takes leg + [-half, half], outward rounded).
+Config with_leg_errors(Config config, const Interval& leg) {
+  const double centre = mid(leg);
+  const double moved = config.walker.leg_length + centre;
+  const double half = std::max(R::up(leg.upper() - centre), R::up(centre - leg.lower()));
+  config.walker.leg_length = moved;
+  config.disturbance.leg_length = R::up(half + std::abs(moved) * 0x1p-52);  // |moved - (leg + centre)| <= |moved| 2^-53
+  return config;
+}
+
+}  // namespace
+
 std::vector<ProvedBin> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options,
-                                   const Deadline* deadline) {
+                                        const Deadline* deadline, const std::optional<Interval>& stratum_leg) {
   ClosedLoopOptions loop_options;
   loop_options.threads = options.threads;
   if (deadline) loop_options.deadline = deadline->when();
-  const ClosedLoop loop(config, table, loop_options);
+  const ClosedLoop loop(stratum_leg ? with_leg_errors(config, *stratum_leg) : config, table, loop_options);
   const double smax = config.limits.speed_max;
   const int n = options.bins;
   std::vector<ProvedBin> proved(static_cast<std::size_t>(n));
@@ -616,7 +633,7 @@ IntervalChain build_chain(const Config& config, const ControllerTable& table, co
   std::vector<std::vector<std::pair<int, double>>> estimate(static_cast<std::size_t>(n));
   // The verifier's tight enclosure over all of D first: a bin it proves
   // fall-free has no falling sub-box (and needs no halving).
-  if (proved.empty()) proved = proved_fall_free(config, table, options);
+  if (proved.empty()) proved = proved_fall_free(config, table, options, deadline, leg_random ? std::nullopt : std::optional{stratum_leg});
   std::atomic<bool> complete{true};
   parallel_for(static_cast<std::size_t>(n), options.threads, [&](std::size_t i) {
     if (deadline && deadline->passed()) {

@@ -152,6 +152,52 @@ TEST(MarkovSolve, ExpectedStepsOfARareFallAreProvedCloseToExact) {
   }
 }
 
+/// A leg-length stratum's own proof: the verifier's enclosure over the
+/// stratum's dl only proves more bins fall-free than over all of D (the
+/// paper's slow NLP table, which falls only with short legs), and what it
+/// proves holds: random steps from a proved bin, with dl in the stratum and
+/// the other errors anywhere in D, do not fall and land inside the enclosure.
+TEST(MarkovChain, AStratumsProofHoldsForItsLegLengths) {
+  const Config c = paper_config();
+  const ControllerTable table = *design_nlp(c, c.targets[0], 50).table();
+  MarkovOptions o = small(200);
+  const std::vector<detail::ProvedBin> all = detail::proved_fall_free(c, table, o);
+  const auto count = [](const std::vector<detail::ProvedBin>& p) {
+    return std::count_if(p.begin(), p.end(), [](const detail::ProvedBin& b) { return b.fall_free; });
+  };
+  const std::vector<Interval> legs = detail::leg_strata(c.disturbance, 6);
+  std::mt19937_64 rng(5);
+  const Disturbance& d = c.disturbance;
+  int checked = 0;
+  for (const Interval& leg : {legs.front(), legs.back()}) {
+    const std::vector<detail::ProvedBin> proved = detail::proved_fall_free(c, table, o, nullptr, leg);
+    EXPECT_GE(count(proved), count(all));
+    for (std::size_t i = 0; i < proved.size(); ++i) {
+      if (!proved[i].fall_free) continue;
+      const double w0 = c.limits.speed_max * static_cast<double>(i) / o.bins;
+      const double w1 = c.limits.speed_max * static_cast<double>(i + 1) / o.bins;
+      for (int k = 0; k < 40; ++k) {
+        // The corners of (w, dl, dp, dphi, dw) first, where the enclosure is
+        // tightest, then random points.
+        const auto pick = [&](const Interval& x, int bit) {
+          return k < 32 ? ((k >> bit) & 1 ? x.upper() : x.lower()) : inside(rng, x);
+        };
+        const double w = pick(Interval(w0, w1), 0), dl = pick(leg, 1);
+        const DisturbanceSample<double> x{dl, pick(Interval(-d.push_off, d.push_off), 2),
+                                          pick(Interval(-d.step_angle, d.step_angle), 3), pick(Interval(-d.speed, d.speed), 4)};
+        const Step<double> s = closed_loop_step(table, c.walker, w, x);
+        ASSERT_FALSE(first_failure(s)) << "bin " << i << " dl " << dl;
+        const double tol = 1e-12 * (1.0 + s.speed_next);
+        ASSERT_GE(s.speed_next, proved[i].next_lo - tol) << "bin " << i;
+        ASSERT_LE(s.speed_next, proved[i].next_hi + tol) << "bin " << i;
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(count(detail::proved_fall_free(c, table, o, nullptr, legs.back())), count(all));  // the longest legs: more
+  EXPECT_GT(checked, 1000);
+}
+
 /// Random closed-loop steps from each bin land where the chain's rows say
 /// they may, and the sampled fall frequency lies between the rows' proved
 /// fall masses (sure falls of the optimistic row, sure or undecided falls of

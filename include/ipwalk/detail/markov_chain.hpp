@@ -3,6 +3,7 @@
 #pragma once
 
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include <Eigen/SparseCore>
@@ -51,11 +52,12 @@ struct ProvedBin {
 
 /// Per bin of `options.bins`: fall_free where the verifier's closed-loop
 /// enclosure (closed_loop.hpp) proves every step from the bin over all of D
-/// fall-free. `config` is scaled. Past `deadline` (if given) bins are left
-/// unproved.
-
+/// fall-free, or with the leg-length errors of `stratum_leg` only (a
+/// narrower box, so more bins proved). `config` is scaled. Past `deadline`
+/// (if given) bins are left unproved.
 std::vector<ProvedBin> proved_fall_free(const Config& config, const ControllerTable& table, const MarkovOptions& options,
-                                   const Deadline* deadline = nullptr);
+                                        const Deadline* deadline = nullptr,
+                                        const std::optional<Interval>& stratum_leg = std::nullopt);
 
 /// The `pieces` leg-length strata of equal probability: dl's pieces (the
 /// point 0 where dl is 0).
@@ -64,7 +66,7 @@ std::vector<Interval> leg_strata(const Disturbance& disturbance, int pieces);
 /// The chain of the leg-length stratum `stratum_leg` (under `paper`; under
 /// `uniform` it is ignored and dl is random in `leg_pieces` pieces).
 /// `config` is scaled; `proved` from proved_fall_free (empty: computed
-/// here). Past `deadline` (if given) bins are left out and the chain is not
+/// here, for the stratum's leg-length errors under `paper`). Past `deadline` (if given) bins are left out and the chain is not
 /// `complete`; each bin done is told to `progress`.
 IntervalChain build_chain(const Config& config, const ControllerTable& table, const MarkovOptions& options,
                           const Interval& stratum_leg, std::vector<ProvedBin> proved = {},
