@@ -623,7 +623,7 @@ nlohmann::json export_header(const std::string& format) {
             {"leg_length", "m"},
             {"mass", "kg"},
             {"gravity", "m/s^2"},
-            {"steps", "worst-case steps"},
+            {"steps", "walking steps, mid-stance to mid-stance (worst-case or expected as each field says)"},
             {"seconds", "s (wall clock)"}}}};
 }
 

@@ -401,7 +401,8 @@ int run_markov(const Config& config, Args a) {
   row("expected steps to a fall   ", r.mean_steps_to_fall, false);
   row("fall within 1000 steps     ", r.fall_within_horizon_mean, true);
   row("falls per step, steady     ", r.fall_per_step_steady, true);
-  row("expected steps to goal set ", r.mean_steps_to_goal, false);
+  if (r.goal_set) row("expected steps to goal set ", r.mean_steps_to_goal, false);
+  else std::cout << "  expected steps to goal set : no goal set (give --target, or a design .json that carries one)\n";
   std::cout << "  chain " << fixed(r.chain_seconds) << " s, solve " << fixed(r.solve_seconds) << " s, total "
             << fixed(r.seconds) << " s\n";
   if (!a.json_path.empty()) {
@@ -992,7 +993,8 @@ void add_study_commands(CLI::App& app, const OptionKit& k, Commands& c) {
                        "while they are finite and further apart than this factor (default 8; 0: never)");
   c.markov->add_option("--max-leg-pieces", k.a.markov.max_leg_pieces, "paper: at most this many strata after splitting (default 24)");
   c.markov->add_option("--json", k.a.json_path, "write the bounds as JSON");
-  k.time_limit(c.markov, k.a.markov.time_limit, "; an unfinished chain has unknown bounds, exit 1");
+  k.time_limit(c.markov, k.a.markov.time_limit,
+               "; an unfinished chain has unknown bounds, exit 1; a splitting of the strata cut short keeps the strata done, exit 0");
 
   c.robust = app.add_subcommand(
       "robustness", "Fall-rate bounds against the disturbance scale, and the largest certified scale per target");
