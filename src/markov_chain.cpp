@@ -575,10 +575,6 @@ void linear_bin(const BinContext& c, const std::vector<Interval>& legs, ChainRow
   *c.estimate = std::move(rows.midpoint);
 }
 
-}  // namespace
-
-namespace {
-
 /// `config` with the leg-length errors of `leg` (dl in [a, b]) as its box:
 /// the walker's leg moved to the centre of the stratum, the half-width
 /// widened to cover both ends and the rounding of the moved leg (the closed
@@ -631,9 +627,11 @@ IntervalChain build_chain(const Config& config, const ControllerTable& table, co
   const std::vector<Interval> speeds = pieces(d.speed, options.speed_error_pieces);
   const std::vector<Interval> angles = pieces(d.step_angle, options.angle_error_pieces);
   std::vector<std::vector<std::pair<int, double>>> estimate(static_cast<std::size_t>(n));
-  // The verifier's tight enclosure over all of D first: a bin it proves
-  // fall-free has no falling sub-box (and needs no halving).
-  if (proved.empty()) proved = proved_fall_free(config, table, options, deadline, leg_random ? std::nullopt : std::optional{stratum_leg});
+  // The verifier's tight enclosure over all of D (under paper: over the
+  // stratum's dl) first: a bin it proves fall-free has no falling sub-box
+  // (and needs no halving).
+  if (proved.empty())
+    proved = proved_fall_free(config, table, options, deadline, leg_random ? std::nullopt : std::optional{stratum_leg});
   std::atomic<bool> complete{true};
   parallel_for(static_cast<std::size_t>(n), options.threads, [&](std::size_t i) {
     if (deadline && deadline->passed()) {
