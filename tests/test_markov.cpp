@@ -358,6 +358,22 @@ TEST(Markov, TheSameWhateverTheThreadCount) {
   a.erase("seconds");
   b.erase("seconds");
   EXPECT_EQ(a, b);
+  // paper, with each stratum's own proof and the strata split (at S = 2,
+  // where the NLP table falls and the bounds are finite).
+  const ControllerTable nlp = *design_nlp(c, c.targets[2], 50).table();
+  o.distribution = MarkovDistribution::paper;
+  o.scale = 2.0;
+  o.refine_ratio = 1.01;
+  o.max_leg_pieces = 4;
+  const MarkovReport r1 = markov(c, nlp, o);
+  o.threads = 1;
+  const MarkovReport r2 = markov(c, nlp, o);
+  EXPECT_EQ(r1.leg_strata, 4);
+  EXPECT_EQ(r2.leg_strata, 4);
+  nlohmann::json x = to_json(r1), y = to_json(r2);
+  x.erase("seconds");
+  y.erase("seconds");
+  EXPECT_EQ(x, y);
 }
 
 TEST(Markov, JsonHasTheIssuesLayout) {
