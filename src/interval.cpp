@@ -64,8 +64,6 @@ StepEnclosure enclose_natural(const Interval& speed, const Interval& push_off, c
   return e;
 }
 
-bool finite(const Interval& x) { return std::isfinite(x.lower()) && std::isfinite(x.upper()); }
-
 /// NaN-aware extremes: a NaN bound is unknown, so it widens.
 double lower_of(double a, double b) { return std::isnan(a) || std::isnan(b) ? -kInf : std::min(a, b); }
 double upper_of(double a, double b) { return std::isnan(a) || std::isnan(b) ? kInf : std::max(a, b); }

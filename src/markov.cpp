@@ -174,10 +174,16 @@ struct Mixture {
   MarkovBounds mean_fall, mean_goal, mean_horizon;
 };
 
+/// Per-bin bounds averaged over a start speed uniform on [0, speed_max].
+Mean uniform_start(const std::vector<MarkovBounds>& per_bin, const std::vector<double>& edges) {
+  Mean m;
+  for (std::size_t i = 0; i < per_bin.size(); ++i) m.add(share(edges[i], edges[i + 1], edges.back()), per_bin[i]);
+  return m;
+}
+
 Mixture mix(const std::vector<Stratum>& strata, const std::vector<double>& edges) {
   const std::size_t n = edges.size() - 1;
   Mixture m;
-  Mean mf, mg, mh;
   for (std::size_t i = 0; i < n; ++i) {
     Mean f, g, h;
     for (const Stratum& s : strata) {
@@ -188,13 +194,10 @@ Mixture mix(const std::vector<Stratum>& strata, const std::vector<double>& edges
     m.fall.push_back(f.bounds());
     m.goal.push_back(g.bounds());
     m.horizon.push_back(h.bounds());
-    const Interval w = share(edges[i], edges[i + 1], edges.back());  // uniform start speed
-    mf.add(w, m.fall.back());
-    mg.add(w, m.goal.back());
-    mh.add(w, m.horizon.back());
   }
-  m.mean_fall = mf.bounds();
-  m.mean_goal = mg.bounds();
+  m.mean_fall = uniform_start(m.fall, edges).bounds();
+  m.mean_goal = uniform_start(m.goal, edges).bounds();
+  const Mean mh = uniform_start(m.horizon, edges);
   const double horizon_lo = std::max(0.0, mh.lo), horizon_hi = std::min(1.0, mh.hi);
   m.mean_horizon = {horizon_lo, std::clamp(mh.est, horizon_lo, horizon_hi), horizon_hi};
   return m;
@@ -243,7 +246,7 @@ std::size_t widest_stratum(const std::vector<Stratum>& strata, const std::vector
   std::size_t best = 0;
   double widest = -1.0;
   for (std::size_t k = 0; k < strata.size(); ++k) {
-    const MarkovBounds b = mix({Stratum{strata[k].leg, Interval(1.0), strata[k].answer}}, edges).mean_fall;
+    const MarkovBounds b = uniform_start(strata[k].answer.fall, edges).bounds();
     const double gap = strata[k].weight.upper() * (b.upper - b.lower);
     if (gap > widest) {
       widest = gap;

@@ -508,20 +508,25 @@ std::pair<double, double> fall_share(const FallThresholds& t, const Interval& dp
   return {std::max(0.0, R::down(R::down(falls) / width)), std::min(1.0, R::up(1.0 - R::down(free / width)))};
 }
 
+/// The pieces of dp and dphi every linear box of a bin is cut into.
+struct LinearPieces {
+  std::vector<Interval> pushes, angles;
+};
+
 /// The linearised boxes of one leg piece and one piece of dw: halved (up to
 /// three times) where the table's command moves across the measured speeds
 /// by more than a quarter of the actuation errors, as the derivatives
 /// through a steep table then vary most.
-void linear_speed_piece(const BinContext& c, LandingBounds& bounds, const Interval& leg, const Interval& dw, int splits) {
+void linear_speed_piece(const BinContext& c, const LinearPieces& cuts, LandingBounds& bounds, const Interval& leg,
+                        const Interval& dw, int splits) {
   const Disturbance& d = c.config.disturbance;
-  const MarkovOptions& o = c.options;
   if (splits < 3 && command_moves(c, dw, 0.25)) {
-    linear_speed_piece(c, bounds, leg, Interval(dw.lower(), mid(dw)), splits + 1);
-    linear_speed_piece(c, bounds, leg, Interval(mid(dw), dw.upper()), splits + 1);
+    linear_speed_piece(c, cuts, bounds, leg, Interval(dw.lower(), mid(dw)), splits + 1);
+    linear_speed_piece(c, cuts, bounds, leg, Interval(mid(dw), dw.upper()), splits + 1);
     return;
   }
-  const std::vector<Interval> pushes = pieces(d.push_off, o.linear_push_pieces),
-                              angles = pieces(d.step_angle, o.linear_angle_pieces);
+  const std::vector<Interval>& pushes = cuts.pushes;
+  const std::vector<Interval>& angles = cuts.angles;
   const int exit = static_cast<int>(c.edges.size()) - 1;
   for (const Interval& da : angles) {
     // A proved bin needs no frame: no falls, landings where the verifier's
@@ -535,8 +540,8 @@ void linear_speed_piece(const BinContext& c, LandingBounds& bounds, const Interv
       box.landing_lo = c.landing_lo;
       box.landing_hi = c.landing_hi;
       if (!c.proved_free) {
-      // The box enclosure's next speeds (exact corners where monotone) bound
-      // the landing states.
+        // The box enclosure's next speeds (exact corners where monotone)
+        // bound the landing states.
         const Interval p = f.command + dp;  // eq. 8
         const StepEnclosure e = f.monotone ? enclose_monotone(f, p.lower(), p.upper()) : enclose_natural(f, c.speed, dp);
         if (!std::isnan(e.next_lo) && !std::isnan(e.next_hi) && e.next_lo <= e.next_hi) {
@@ -564,10 +569,11 @@ void linear_speed_piece(const BinContext& c, LandingBounds& bounds, const Interv
 /// evaluated) is classified by process_box instead; the mass its rounded-down
 /// pieces leave over is in the sums only (the rows' deficit holds it).
 void linear_bin(const BinContext& c, const std::vector<Interval>& legs, ChainRow& pessimistic, ChainRow& optimistic) {
+  const Disturbance& d = c.config.disturbance;
+  const LinearPieces cuts{pieces(d.push_off, c.options.linear_push_pieces), pieces(d.step_angle, c.options.linear_angle_pieces)};
   LandingBounds bounds(c.edges);
   for (const Interval& leg : legs)
-    for (const Interval& dw : pieces(c.config.disturbance.speed, c.options.linear_speed_pieces))
-      linear_speed_piece(c, bounds, leg, dw, 0);
+    for (const Interval& dw : pieces(d.speed, c.options.linear_speed_pieces)) linear_speed_piece(c, cuts, bounds, leg, dw, 0);
   const int fall = static_cast<int>(c.edges.size());
   LandingBounds::Rows rows = bounds.rows();
   pessimistic = merge_quantiles(rows.pessimistic, fall);
@@ -641,7 +647,7 @@ IntervalChain build_chain(const Config& config, const ControllerTable& table, co
     std::vector<RawItem> items;
     items.reserve(2048);
     BinContext c{config, table, options, chain.edges, Interval(chain.edges[i], chain.edges[i + 1]),
-                       leg_random, proved[i].fall_free, &items, &estimate[i]};
+                 leg_random, proved[i].fall_free, &items, &estimate[i]};
     if (proved[i].fall_free && proved[i].next_lo <= proved[i].next_hi) {
       c.landing_lo = bin_of(chain.edges, proved[i].next_lo);
       c.landing_hi = bin_of(chain.edges, proved[i].next_hi);

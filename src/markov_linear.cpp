@@ -27,7 +27,7 @@ using Jet2 = ceres::Jet<Interval, 2>;
 /// the narrowest term is then taken as a shift.
 constexpr double kMaxCdfError = 1e-10;
 
-bool finite(const Interval& x) { return std::isfinite(x.lower()) && std::isfinite(x.upper()) && !empty(x); }
+using ipwalk::finite;  // an interval's (interval.hpp), beside the Jet's below
 bool finite(const Jet4& y) {
   if (!finite(y.a)) return false;
   for (int k = 0; k < 4; ++k)

@@ -160,6 +160,9 @@ using SlopeInterval = ceres::Jet<Interval, 2>;
 /// intervals; callers pass degenerate intervals where the point matters.
 inline double scalar_value(const Interval& x) { return 0.5 * (x.lower() + x.upper()); }
 
+/// Both ends finite (an empty interval has NaN ends, so it is not).
+inline bool finite(const Interval& x) { return std::isfinite(x.lower()) && std::isfinite(x.upper()); }
+
 /// A box of step inputs: true speed, applied push-off, applied step angle,
 /// true leg length.
 struct StepBox {
