@@ -140,14 +140,8 @@ struct Law {
 
 }  // namespace
 
-void LandingBounds::Sum::add(std::size_t j, double x) {
-  if (x == 0.0) return;
-  direct[j] += x;
-  ++direct_count[j];
-}
-
 void LandingBounds::Sum::add_many(std::size_t from, const double* x, std::size_t count) {
-  // As add(from + i, x[i]) for each i: adding 0 leaves the sum as it is.
+  // A zero adds nothing to the sum and is not counted.
   double* d = direct.data() + from;
   int* c = direct_count.data() + from;
   for (std::size_t i = 0; i < count; ++i) {

@@ -82,8 +82,7 @@ class LandingBounds {
     std::vector<double> direct, runs;
     std::vector<int> direct_count, run_count;
     explicit Sum(std::size_t n) : direct(n), runs(n + 1), direct_count(n), run_count(n + 1) {}
-    void add(std::size_t j, double x);
-    void add_many(std::size_t from, const double* x, std::size_t count);  ///< add(from + i, x[i])
+    void add_many(std::size_t from, const double* x, std::size_t count);  ///< x[i] to state from + i
     void add_run(std::size_t from, std::size_t to, double x);  ///< states [from, to)
     std::vector<double> finish(double margin) const;           ///< 0 exactly where nothing was added
   };
