@@ -466,15 +466,81 @@ class ReachProver {
   std::vector<double> edge_;
 };
 
-/// Every goal [a, b] holding `target` with b - a <= width is refuted by one
-/// of the two chains, each starting from its `edges` (updated). (Splitting
-/// the range of a between the chains was tried: on the shipped configs each
-/// bound comes from one chain alone, at 4-5x the time.)
-bool steps_refuted(const Config& config, const Prover& prover, double target, int steps, double width, double step,
-                   ReachProver::Edges& up, ReachProver::Edges& down) {
-  const Range a{std::max(0.0, R::down(target - width)), target};
+/// Every goal [a, b] holding `target` of the given size is refuted by one of
+/// the two chains, each starting from its `edges` (updated). Width w: the
+/// goals with a in [target - w, target] and b - a <= w. Radius r: the one
+/// interval [target - r, target + r] (a bottom range of one point), which
+/// holds every goal of radius at most r. (Splitting the range of a between
+/// the chains was tried: on the shipped configs each bound comes from one
+/// chain alone, at 4-5x the time.)
+bool steps_refuted(const Config& config, const Prover& prover, double target, int steps, double size,
+                   GoalMeasure measure, double step, ReachProver::Edges& up, ReachProver::Edges& down) {
+  const double bottom = std::max(0.0, R::down(target - size));
+  const Range a = measure == GoalMeasure::width ? Range{bottom, target} : Range{bottom, bottom};
+  const double width = measure == GoalMeasure::width ? size : R::up(R::up(target + size) - bottom);
   return ReachProver(config, prover, ReachProver::From::standstill, a, width, step).refuted(steps, up) ||
          ReachProver(config, prover, ReachProver::From::speed_max, a, width, step).refuted(steps, down);
+}
+
+/// steps_width_lower_bound and steps_radius_lower_bound: bisection on the
+/// size from the invariance bound.
+std::optional<StepsBound> steps_lower_bound(const Config& config, double target, int steps, GoalMeasure measure,
+                                            const BoundOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  if (steps < 1) throw InputError("limits: the step count must be at least 1, got " + std::to_string(steps));
+  const std::optional<GoalBound> invariant = measure == GoalMeasure::width ? width_lower_bound(config, target, options)
+                                                                           : radius_lower_bound(config, target, options);
+  if (!invariant) return std::nullopt;
+  StepsBound out{steps, *invariant, false};
+  out.goal.boxes = 0;
+  // Bisection on the size, refuted at `proved`, not (yet) at `open`: first
+  // with coarse boxes (each proof quick), then with fine ones just above.
+  if (!(options.reach_step > 0.0)) throw InputError("limits: the reach proof's step must be positive");
+  const double fine = options.reach_step, coarse = std::max(fine, 1.0 / 256), reach = 0.01;
+  const Prover prover(config, options);
+  // The edges of the smallest size not refuted: a proof for a size at most
+  // that (fewer goals) may start from them, never one for a larger one.
+  ReachProver::Edges open_up, open_down;
+  double open_size = std::numeric_limits<double>::infinity();
+  const auto refuted = [&](double size, double step) {
+    ++out.goal.boxes;
+    if (std::chrono::steady_clock::now() > options.deadline) out.goal.timed_out = true;
+    if (out.goal.timed_out) return false;
+    const bool seeded = size <= open_size;
+    ReachProver::Edges up = seeded ? open_up : ReachProver::Edges{}, down = seeded ? open_down : ReachProver::Edges{};
+    if (steps_refuted(config, prover, target, steps, size, measure, step, up, down)) return true;
+    if (seeded) {
+      open_up = std::move(up);
+      open_down = std::move(down);
+      open_size = size;
+    }
+    return false;
+  };
+  const double largest = config.limits.speed_max;
+  double proved = invariant->bound, open = largest;
+  const auto bisect = [&](double step) {
+    while (open - proved > options.tolerance && !out.goal.timed_out) {
+      const double mid = 0.5 * (proved + open);
+      (refuted(mid, step) ? proved : open) = mid;
+    }
+  };
+  if (refuted(proved, coarse) || (fine < coarse && refuted(proved, fine))) {
+    bisect(coarse);
+    if (fine < coarse) {
+      open = std::min(largest, proved + reach);
+      while (open < largest && refuted(open, fine)) {
+        proved = open;
+        open = std::min(largest, open + reach);
+      }
+      bisect(fine);
+    }
+    out.from_reach = proved > invariant->bound;
+  }
+  out.goal.bound = proved;
+  // The goal bottoms of the smallest size not refuted.
+  out.goal.witness = {std::max(0.0, target - open), measure == GoalMeasure::width ? target : target + open};
+  out.goal.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return out;
 }
 
 }  // namespace
@@ -490,58 +556,12 @@ std::optional<GoalBound> radius_lower_bound(const Config& config, double target,
 
 std::optional<StepsBound> steps_width_lower_bound(const Config& config, double target, int steps,
                                                   const BoundOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
-  if (steps < 1) throw InputError("limits: the step count must be at least 1, got " + std::to_string(steps));
-  const std::optional<GoalBound> invariant = width_lower_bound(config, target, options);
-  if (!invariant) return std::nullopt;
-  StepsBound out{steps, *invariant, false};
-  out.width.boxes = 0;
-  // Bisection on the width, refuted at `proved`, not (yet) at `open`: first
-  // with coarse boxes (each proof quick), then with fine ones just above.
-  if (!(options.reach_step > 0.0)) throw InputError("limits: the reach proof's step must be positive");
-  const double fine = options.reach_step, coarse = std::max(fine, 1.0 / 256), reach = 0.01;
-  const Prover prover(config, options);
-  // The edges of the narrowest width not refuted: a proof for a width at
-  // most that (fewer goals) may start from them, never one for a wider one.
-  ReachProver::Edges open_up, open_down;
-  double open_width = std::numeric_limits<double>::infinity();
-  const auto refuted = [&](double width, double step) {
-    ++out.width.boxes;
-    if (std::chrono::steady_clock::now() > options.deadline) out.width.timed_out = true;
-    if (out.width.timed_out) return false;
-    const bool seeded = width <= open_width;
-    ReachProver::Edges up = seeded ? open_up : ReachProver::Edges{}, down = seeded ? open_down : ReachProver::Edges{};
-    if (steps_refuted(config, prover, target, steps, width, step, up, down)) return true;
-    if (seeded) {
-      open_up = std::move(up);
-      open_down = std::move(down);
-      open_width = width;
-    }
-    return false;
-  };
-  double proved = invariant->bound, open = config.limits.speed_max;
-  const auto bisect = [&](double step) {
-    while (open - proved > options.tolerance && !out.width.timed_out) {
-      const double mid = 0.5 * (proved + open);
-      (refuted(mid, step) ? proved : open) = mid;
-    }
-  };
-  if (refuted(proved, coarse) || (fine < coarse && refuted(proved, fine))) {
-    bisect(coarse);
-    if (fine < coarse) {
-      open = std::min(config.limits.speed_max, proved + reach);
-      while (open < config.limits.speed_max && refuted(open, fine)) {
-        proved = open;
-        open = std::min(config.limits.speed_max, open + reach);
-      }
-      bisect(fine);
-    }
-    out.from_reach = proved > invariant->bound;
-  }
-  out.width.bound = proved;
-  out.width.witness = {std::max(0.0, target - open), target};  // the goal bottoms of the narrowest width not refuted
-  out.width.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  return out;
+  return steps_lower_bound(config, target, steps, GoalMeasure::width, options);
+}
+
+std::optional<StepsBound> steps_radius_lower_bound(const Config& config, double target, int steps,
+                                                   const BoundOptions& options) {
+  return steps_lower_bound(config, target, steps, GoalMeasure::radius, options);
 }
 
 bool window_refuted(const Config& config, double speed_lo, double speed_hi, double next_lo, double next_hi,

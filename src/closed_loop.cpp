@@ -192,22 +192,17 @@ CommandSegment ClosedLoop::segment(double lo, double hi) const {
   CommandSegment s;
   s.start = table_.at(Interval(lo));
   s.end = table_.at(Interval(hi));
-  // The robot interpolates in double precision: a few roundings away from the
-  // exact interpolant (none where the table clamps to a node's value). A
+  // The robot interpolates in the table's arithmetic: a few roundings away
+  // from the exact interpolant (none where the table clamps to a node's value). A
   // piece over several table segments also holds how far the interpolant
   // leaves the straight line between its ends (at the nodes inside).
   double push_rounding = 0.0, angle_rounding = 0.0;
   if (hi > speeds.front() && lo < speeds.back()) {
     const std::size_t first = table_.segment(std::max(lo, speeds.front()));
     const std::size_t last = table_.segment(std::min(hi, speeds.back()));
-    double push_size = 0.0, angle_size = 0.0;
-    for (std::size_t k = first; k <= last + 1; ++k) {
-      push_size = std::max(push_size, std::abs(table_.push_off()[k]));
-      angle_size = std::max(angle_size, std::abs(table_.step_angle()[k]));
-    }
-    constexpr double kUlps = 16 * 0x1p-52;
-    push_rounding = kUlps * push_size + std::numeric_limits<double>::denorm_min();
-    angle_rounding = kUlps * angle_size + std::numeric_limits<double>::denorm_min();
+    // In the table's arithmetic (double, or float for the float header).
+    push_rounding = table_.node_rounding(table_.push_off(), first, last + 1);
+    angle_rounding = table_.node_rounding(table_.step_angle(), first, last + 1);
     const Interval span = Interval(hi) - Interval(lo);
     double push_chord = 0.0, angle_chord = 0.0;
     for (std::size_t k = first; k <= last + 1; ++k) {

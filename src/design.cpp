@@ -54,27 +54,32 @@ FrontOptions within_steps(FrontOptions fo, std::optional<int> max_steps) {
   return fo;
 }
 
-/// The narrowest goal of the front within the asked steps, its width pushed
-/// down by bisection against the next narrower front point.
+/// The smallest goal of the front (in `measure`) within the asked steps, its
+/// size pushed down by bisection against the next smaller front point.
 std::optional<GoalChoice> choose(const WindowModel& model, double target, const std::vector<FrontPoint>& front,
-                                 const Range& narrowest, std::optional<int> max_steps, const FrontOptions& fo) {
-  // front: steps ascending, widths descending.
+                                 const Range& narrowest, std::optional<int> max_steps, const FrontOptions& fo,
+                                 GoalMeasure measure) {
+  // front: steps ascending, sizes descending.
   const auto fits = [&](const FrontPoint& p) { return !max_steps || p.max_steps <= *max_steps; };
-  auto it = std::find_if(front.rbegin(), front.rend(), fits);  // the narrowest that fits
+  auto it = std::find_if(front.rbegin(), front.rend(), fits);  // the smallest that fits
   if (it == front.rend()) return std::nullopt;
   GoalChoice best{it->goal_set, it->max_steps};
-  // The next narrower point of the front needs more steps; below the
-  // narrowest invariant goal nothing is invariant.
-  double fails = it != front.rbegin() ? (it - 1)->width : width_of(narrowest);
+  const auto size = [&](const Range& g) { return measure_of(g, target, measure); };
+  // The next smaller point of the front needs more steps; below the
+  // smallest invariant goal nothing is invariant.
+  double fails = it != front.rbegin() ? size((it - 1)->goal_set) : size(narrowest);
   const FrontOptions within = within_steps(fo, max_steps);
   for (int i = 0; i < 4; ++i) {
-    const double w = 0.5 * (fails + width_of(best.goal));
-    const std::optional<GoalChoice> g = best_goal_of_width(model, target, w, within);
+    const double s = 0.5 * (fails + size(best.goal));
+    const std::optional<GoalChoice> g = best_goal_of(model, target, s, measure, within);
     if (g && (!max_steps || g->steps <= *max_steps)) best = *g;
-    else fails = w;
+    else fails = s;
   }
   return best;
 }
+
+/// The steady state's first step (the design's Monte Carlo of the speed walked at).
+constexpr int kSteadyFrom = 100;
 
 /// The time limit has passed: what is left undone is unknown.
 bool past(const VerifyOptions& o) { return Clock::now() > o.deadline; }
@@ -137,9 +142,11 @@ std::optional<DesignedController> certify_attempts(const Config& config, const W
                                                    const VerifyOptions& verify_options) {
   const int max_nodes = max_nodes_of(config, options);
   const VerifyOptions quick = without_search(verify_options);
-  const auto rank = [](const DesignedController& x) {
+  const GoalMeasure measure = options.objective;
+  const auto rank = [&](const DesignedController& x) {
     const VerifyReport& r = x.certificate;
     return std::make_tuple(!x.table, !(r.certified && r.max_steps_to_goal), r.max_steps_to_goal.value_or(1 << 20),
+                           r.goal_set ? measure_of(*r.goal_set, target, measure) : 1e300,
                            r.goal_set ? width_of(*r.goal_set) : 1e300);
   };
   std::optional<DesignedController> best;
@@ -158,11 +165,11 @@ std::optional<DesignedController> certify_attempts(const Config& config, const W
     if (good) break;
     const double cell = config.limits.speed_max / verify_options.cells;
     const bool learned = learn_entry_inset(c, goal->goal, cell, entering.synthesis.entry_inset);
-    double width = width_of(goal->goal) * (learned ? 1.0 : 1.03);
+    double size = measure_of(goal->goal, target, measure) * (learned ? 1.0 : 1.03);
     goal.reset();
     const FrontOptions within = within_steps(entering, options.max_steps);
-    for (int widen = 0; widen < 8 && !goal; ++widen, width *= 1.03) {
-      const std::optional<GoalChoice> g = best_goal_of_width(model, target, width, within);
+    for (int widen = 0; widen < 8 && !goal; ++widen, size *= 1.03) {
+      const std::optional<GoalChoice> g = best_goal_of(model, target, size, measure, within);
       if (g && (!options.max_steps || g->steps <= *options.max_steps)) goal = g;
     }
   }
@@ -202,20 +209,22 @@ DesignedController design_target(const Config& config, const WindowModel& model,
   };
   const int max_nodes = max_nodes_of(config, options);
   const char* const late_note = "time limit reached during the design";
-  out.narrowest = narrowest_invariant_goal(model, target, fo);
+  out.narrowest = narrowest_invariant_goal(model, target, fo, options.objective);
   if (past(verify_options)) return stop(out, late_note, true);
   if (!out.narrowest) return stop(out, "the design engine finds no invariant goal set around the target", false);
-  for (const GoalChoice& g : goal_front(model, target, *out.narrowest, options.excesses, fo)) {
+  for (const GoalChoice& g : goal_front(model, target, *out.narrowest, options.excesses, fo, options.objective)) {
     FrontPoint& p = out.front.emplace_back();
     p.max_steps = g.steps;
     p.goal_set = g.goal;
     p.width = width_of(g.goal);
+    p.radius = measure_of(g.goal, target, GoalMeasure::radius);
   }
   if (past(verify_options)) return stop(out, late_note, true);
   if (options.certify_front && !certify_front(config, model, fo, target, max_nodes, verify_options, out.front)) {
     return stop(out, late_note, true);
   }
-  std::optional<GoalChoice> goal = choose(model, target, out.front, *out.narrowest, options.max_steps, fo);
+  std::optional<GoalChoice> goal =
+      choose(model, target, out.front, *out.narrowest, options.max_steps, fo, options.objective);
   if (!goal && !out.front.empty()) {
     // Nothing within the asked steps: the fewest steps the engine found.
     goal = GoalChoice{out.front.front().goal_set, out.front.front().max_steps};
@@ -233,6 +242,17 @@ DesignedController design_target(const Config& config, const WindowModel& model,
   }
   if (result.note.empty()) result.note = shortfall(result.certificate, options.max_steps);
   result.timed_out = result.timed_out || result.certificate.timed_out;
+  if (result.certified() && options.steady_runs > 0 && options.steady_steps > kSteadyFrom) {
+    SimulateOptions mc;
+    mc.runs = options.steady_runs;
+    mc.steps = options.steady_steps;
+    mc.threads = 1;  // one target per thread
+    result.steady = steady_speed(config, *result.table, mc, kSteadyFrom);
+  }
+  if (result.certified() && options.float_table) {
+    result.float_table = result.table->in_binary32();
+    result.float_certificate = verify(config, *result.float_table, target, verify_options);
+  }
   result.seconds = since(start);
   return result;
 }
@@ -342,28 +362,51 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
   // One target per thread; each target's verification on one thread, so the
   // result does not depend on the thread count.
   verify_options.threads = 1;
-  // Per target two jobs: the design and the proved lower bound.
-  std::vector<std::optional<GoalBound>> bounds(targets.size());
+  // Per target up to four jobs: the K-step radius bound for the asked K
+  // (the longest, first), the design, and the proved lower bounds on the
+  // width and on the radius.
+  const std::size_t n = targets.size();
+  std::vector<std::optional<GoalBound>> width_bounds(n), radius_bounds(n);
+  std::vector<std::optional<StepsBound>> asked_bounds(n);
   std::optional<BoundOptions> bound_options = options.bound;
   if (bound_options) bound_options->deadline = std::min(bound_options->deadline, verify_options.deadline);
-  const std::size_t jobs = options.bound ? 2 * targets.size() : targets.size();
+  // The K-step proofs at the coarse reach step: the bound is proved, a few thousandths weaker.
+  BoundOptions steps_options = bound_options.value_or(BoundOptions{});
+  steps_options.reach_step = 1.0 / 256;
+  const bool asked_steps = options.steps_radius_bound && options.max_steps.has_value();
+  const std::size_t first_design = asked_steps ? n : 0, jobs = first_design + (options.bound ? 3 * n : n);
   detail::parallel_for(jobs, options.threads, [&](std::size_t job) {
-    const std::size_t k = job % targets.size();
-    if (job < targets.size()) {
+    const std::size_t k = job % n;
+    if (job < first_design) {
+      asked_bounds[k] = steps_radius_lower_bound(config, targets[k], *options.max_steps, steps_options);
+    } else if (job < first_design + n) {
       report.controllers[k] = design_target(config, model, targets[k], options, verify_options);
+    } else if (job < first_design + 2 * n) {
+      width_bounds[k] = width_lower_bound(config, targets[k], *bound_options);
     } else {
-      bounds[k] = width_lower_bound(config, targets[k], *bound_options);
+      radius_bounds[k] = radius_lower_bound(config, targets[k], *bound_options);
     }
   });
-  for (std::size_t k = 0; k < targets.size(); ++k) report.controllers[k].width_bound = bounds[k];
-  if (options.steps_bound) {
-    const BoundOptions steps_options = bound_options.value_or(BoundOptions{});
-    detail::parallel_for(targets.size(), options.threads, [&](std::size_t k) {
-      DesignedController& c = report.controllers[k];
-      if (!c.certified()) return;
-      c.steps_bound = steps_width_lower_bound(config, targets[k], *c.certificate.max_steps_to_goal, steps_options);
-    });
+  for (std::size_t k = 0; k < n; ++k) {
+    DesignedController& c = report.controllers[k];
+    c.width_bound = width_bounds[k];
+    c.radius_bound = radius_bounds[k];
+    if (c.certified() && asked_bounds[k] && asked_bounds[k]->steps == *c.certificate.max_steps_to_goal) {
+      c.steps_radius_bound = asked_bounds[k];
+    }
   }
+  // The K-step bounds for each certified controller's own worst-case steps
+  // where not proved above: the radius (by default) and the width (if asked).
+  detail::parallel_for(2 * n, options.threads, [&](std::size_t job) {
+    DesignedController& c = report.controllers[job % n];
+    if (!c.certified()) return;
+    const int steps = *c.certificate.max_steps_to_goal;
+    if (job < n && options.steps_radius_bound && !c.steps_radius_bound) {
+      c.steps_radius_bound = steps_radius_lower_bound(config, c.target, steps, steps_options);
+    } else if (job >= n && options.steps_bound) {
+      c.steps_bound = steps_width_lower_bound(config, c.target, steps, bound_options.value_or(BoundOptions{}));
+    }
+  });
   name_uniquely(config, report.controllers);
   if (progress) {
     for (const DesignedController& c : report.controllers) progress(c.name + ": " + (c.note.empty() ? "ok" : c.note));
@@ -376,14 +419,28 @@ namespace {
 
 nlohmann::json range_json(const std::optional<Range>& r) { return r ? nlohmann::json(*r) : nlohmann::json(); }
 
+/// What the float header's own certificate proves, or null.
+nlohmann::json float_json(const DesignedController& c) {
+  if (!c.float_certificate) return nlohmann::json();
+  const VerifyReport& r = *c.float_certificate;
+  return {{"arithmetic", "float (IEEE binary32): nodes rounded to float, interpolation in float"},
+          {"certified", r.certified && r.max_steps_to_goal.has_value()},
+          {"goal_set", range_json(r.goal_set)},
+          {"max_steps_to_goal", r.max_steps_to_goal ? nlohmann::json(*r.max_steps_to_goal) : nlohmann::json()},
+          {"speed_error_with_input_rounding", r.disturbance.speed},
+          {"rounding_bound", interpolation_rounding(1.0, Arithmetic::binary32)}};
+}
+
 nlohmann::json front_json(const DesignedController& c) {
   nlohmann::json front = nlohmann::json::array();
   for (const FrontPoint& p : c.front) {
     nlohmann::json point = {{"max_steps", p.max_steps}, {"goal_set", p.goal_set}, {"width", p.width},
+                            {"radius", p.radius},
                             {"source", "design engine (double precision at the corners of D)"}};
     if (p.certified) {
       point["certified_goal_set"] = *p.certified_goal_set;
       point["certified_width"] = width_of(*p.certified_goal_set);
+      point["certified_radius"] = measure_of(*p.certified_goal_set, c.target, GoalMeasure::radius);
       point["certified_max_steps"] = p.certified_max_steps ? nlohmann::json(*p.certified_max_steps) : nlohmann::json();
     }
     front.push_back(point);
@@ -393,29 +450,53 @@ nlohmann::json front_json(const DesignedController& c) {
 
 }  // namespace
 
+namespace {
+
+nlohmann::json steps_bound_json(const std::optional<StepsBound>& b) {
+  if (!b) return nlohmann::json();
+  return {{"steps", b->steps}, {"bound", b->goal.bound}, {"from_reach", b->from_reach}, {"seconds", b->goal.seconds}};
+}
+
+/// size / bound, or null without a goal set or a positive bound.
+nlohmann::json ratio_json(const std::optional<double>& size, const std::optional<double>& bound) {
+  return size && bound && *bound > 0.0 ? nlohmann::json(*size / *bound) : nlohmann::json();
+}
+
+std::optional<double> bound_of(const std::optional<GoalBound>& b) {
+  return b ? std::optional<double>(b->bound) : std::nullopt;
+}
+std::optional<double> bound_of(const std::optional<StepsBound>& b) {
+  return b ? std::optional<double>(b->goal.bound) : std::nullopt;
+}
+
+}  // namespace
+
 nlohmann::json summary_json(const DesignedController& c) {
   const VerifyReport& r = c.certificate;
+  const bool goal = c.table && r.goal_set;
+  const std::optional<double> width = goal ? std::optional<double>(width_of(*r.goal_set)) : std::nullopt;
+  const std::optional<double> radius =
+      goal ? std::optional<double>(measure_of(*r.goal_set, c.target, GoalMeasure::radius)) : std::nullopt;
+  const auto number = [](const std::optional<double>& x) { return x ? nlohmann::json(*x) : nlohmann::json(); };
   nlohmann::json j = {{"name", c.name},
                       {"target", c.target},
                       {"max_steps_asked", c.max_steps ? nlohmann::json(*c.max_steps) : nlohmann::json()},
                       {"certified", c.certified()},
                       {"goal_set", range_json(c.table ? r.goal_set : std::nullopt)},
-                      {"width", c.table && r.goal_set ? nlohmann::json(width_of(*r.goal_set)) : nlohmann::json()},
+                      {"width", number(width)},
+                      {"radius", number(radius)},
+                      {"radius_lower_bound", number(bound_of(c.radius_bound))},
+                      {"radius_ratio", ratio_json(radius, bound_of(c.radius_bound))},
                       {"max_steps_to_goal", c.table && r.max_steps_to_goal ? nlohmann::json(*r.max_steps_to_goal)
                                                                            : nlohmann::json()},
-                      {"width_lower_bound", c.width_bound ? nlohmann::json(c.width_bound->bound) : nlohmann::json()},
-                      {"width_ratio", c.table && r.goal_set && c.width_bound && c.width_bound->bound > 0.0
-                                          ? nlohmann::json(width_of(*r.goal_set) / c.width_bound->bound)
-                                          : nlohmann::json()},
-                      {"steps_width_lower_bound",
-                       c.steps_bound ? nlohmann::json{{"steps", c.steps_bound->steps},
-                                                      {"bound", c.steps_bound->width.bound},
-                                                      {"from_reach", c.steps_bound->from_reach},
-                                                      {"seconds", c.steps_bound->width.seconds}}
-                                     : nlohmann::json()},
-                      {"steps_width_ratio", c.table && r.goal_set && c.steps_bound && c.steps_bound->width.bound > 0.0
-                                                ? nlohmann::json(width_of(*r.goal_set) / c.steps_bound->width.bound)
-                                                : nlohmann::json()},
+                      {"width_lower_bound", number(bound_of(c.width_bound))},
+                      {"width_ratio", ratio_json(width, bound_of(c.width_bound))},
+                      {"steps_width_lower_bound", steps_bound_json(c.steps_bound)},
+                      {"steps_width_ratio", ratio_json(width, bound_of(c.steps_bound))},
+                      {"steps_radius_lower_bound", steps_bound_json(c.steps_radius_bound)},
+                      {"steps_radius_ratio", ratio_json(radius, bound_of(c.steps_radius_bound))},
+                      {"steady_speed", c.steady ? to_json(*c.steady) : nlohmann::json()},
+                      {"float_header", float_json(c)},
                       {"designed_goal", c.table ? nlohmann::json(c.designed_goal) : nlohmann::json()},
                       {"front", front_json(c)},
                       {"nodes", c.table ? nlohmann::json(c.table->size()) : nlohmann::json()},
@@ -457,6 +538,8 @@ nlohmann::json to_json(const DesignedController& c, const Config& config) {
                       {"safe_fraction", r.safe_fraction},
                       {"fails_fraction", r.fails_fraction},
                       {"unknown_fraction", r.unknown_fraction}};
+  j["steady_speed"] = c.steady ? to_json(*c.steady) : nlohmann::json();
+  j["float_header"] = float_json(c);
   j["design"] = {{"max_steps_asked", c.max_steps ? nlohmann::json(*c.max_steps) : nlohmann::json()},
                  {"designed_goal", c.designed_goal},
                  {"designed_steps", c.designed_steps},

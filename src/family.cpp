@@ -24,10 +24,6 @@ std::vector<double> common_grid(const std::vector<DesignedController>& controlle
 
 }  // namespace
 
-double interpolation_rounding(double largest) {
-  return 16.0 * std::numeric_limits<double>::epsilon() * largest + std::numeric_limits<double>::denorm_min();
-}
-
 double sampling_error(const ControllerTable& table, double speed, const Control<double>& value) {
   const Control<Interval> exact = table.at(Interval(speed));
   return std::max({std::abs(value.push_off - exact.push_off.lower()), std::abs(value.push_off - exact.push_off.upper()),

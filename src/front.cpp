@@ -24,10 +24,6 @@ std::optional<double> least_top(const WindowModel& model, double a, double targe
 
 }  // namespace
 
-double measure_of(const Range& goal, double target, GoalMeasure measure) {
-  return measure == GoalMeasure::width ? goal[1] - goal[0] : std::max(target - goal[0], goal[1] - target);
-}
-
 std::optional<Range> narrowest_invariant_goal(const WindowModel& model, double target, const FrontOptions& options,
                                               GoalMeasure measure) {
   const double smax = model.config().limits.speed_max;
@@ -75,14 +71,46 @@ std::optional<GoalChoice> best_goal_of_width(const WindowModel& model, double ta
   return best;
 }
 
+std::optional<GoalChoice> best_goal_of_radius(const WindowModel& model, double target, double radius,
+                                              const FrontOptions& options) {
+  const double smax = model.config().limits.speed_max;
+  if (!(radius >= 0.0)) return std::nullopt;
+  const Range widest{std::max(0.0, target - radius), std::min(smax, target + radius)};
+  SynthesisOptions so = options.synthesis;
+  so.max_steps = options.max_steps;
+  const auto steps_of = [&](const Range& goal) { return Synthesis(model, goal, so).levels().steps(); };
+  if (const std::optional<int> steps = steps_of(widest)) return GoalChoice{widest, *steps};
+  // The whole interval of that radius is not entered (or not invariant):
+  // goals with one edge drawn in toward the target, a share at a time.
+  std::optional<GoalChoice> best;
+  constexpr int kShares = 4;
+  for (int i = 1; i <= kShares; ++i) {
+    const double in = 0.5 * radius * i / kShares;
+    for (const Range& goal : {Range{std::min(target, widest[0] + in), widest[1]},
+                              Range{widest[0], std::max(target, widest[1] - in)}}) {
+      if (best) so.max_steps = best->steps;
+      const std::optional<int> steps = steps_of(goal);
+      if (steps && (!best || *steps < best->steps)) best = GoalChoice{goal, *steps};
+    }
+  }
+  return best;
+}
+
+std::optional<GoalChoice> best_goal_of(const WindowModel& model, double target, double size, GoalMeasure measure,
+                                       const FrontOptions& options) {
+  return measure == GoalMeasure::width ? best_goal_of_width(model, target, size, options)
+                                       : best_goal_of_radius(model, target, size, options);
+}
+
 std::vector<GoalChoice> goal_front(const WindowModel& model, double target, Range narrowest,
-                                   const std::vector<double>& excesses, const FrontOptions& options) {
-  std::vector<double> widths;
-  for (double r : excesses) widths.push_back((narrowest[1] - narrowest[0]) * (1.0 + r));
-  std::sort(widths.begin(), widths.end());
-  std::vector<GoalChoice> front;  // widths increasing, steps strictly decreasing
-  for (double w : widths) {
-    const std::optional<GoalChoice> g = best_goal_of_width(model, target, w, options);
+                                   const std::vector<double>& excesses, const FrontOptions& options,
+                                   GoalMeasure measure) {
+  std::vector<double> sizes;
+  for (double r : excesses) sizes.push_back(measure_of(narrowest, target, measure) * (1.0 + r));
+  std::sort(sizes.begin(), sizes.end());
+  std::vector<GoalChoice> front;  // sizes increasing, steps strictly decreasing
+  for (double size : sizes) {
+    const std::optional<GoalChoice> g = best_goal_of(model, target, size, measure, options);
     if (g && (front.empty() || g->steps < front.back().steps)) front.push_back(*g);
   }
   std::reverse(front.begin(), front.end());

@@ -52,7 +52,7 @@ std::optional<double> TargetLimits::width_upper() const {
 
 bool TargetLimits::bounds_timed_out() const {
   return (width_bound && width_bound->timed_out) || (radius_bound && radius_bound->timed_out) ||
-         (steps_bound && steps_bound->width.timed_out);
+         (steps_bound && steps_bound->goal.timed_out) || (steps_radius_bound && steps_radius_bound->goal.timed_out);
 }
 
 std::optional<double> TargetLimits::radius_upper() const {
@@ -76,24 +76,27 @@ LimitsReport limits(const Config& config, const std::vector<double>& targets_in,
   LimitsReport report;
   report.targets.resize(targets.size());
   // Independent jobs per target, one thread each: the two proofs, the two
-  // certified controllers, and the K-step proof if asked for.
-  const std::size_t per_target = options.steps > 0 ? 5 : 4;
-  std::vector<Clock::duration> spent(per_target * targets.size());
+  // certified controllers, and the two K-step proofs if asked for.
+  constexpr std::size_t kQuick = 4;
+  const std::size_t per_target = options.steps > 0 ? kQuick + 2 : kQuick, n = targets.size();
+  std::vector<Clock::duration> spent(per_target * n);
   StageProgress progress(options.progress, "limits: bounds and controllers", spent.size());
   // The K-step proofs (the longest) last, so that a time limit leaves the others done.
   detail::parallel_for(spent.size(), options.threads, [&](std::size_t job) {
     const auto job_start = Clock::now();
-    const std::size_t k = job < 4 * targets.size() ? job / 4 : job - 4 * targets.size();
+    const std::size_t k = job < kQuick * n ? job / kQuick : (job - kQuick * n) % n;
+    const std::size_t kind = job < kQuick * n ? job % kQuick : kQuick + (job - kQuick * n) / n;
     TargetLimits& t = report.targets[k];
     const double target = targets[k];
-    switch (job < 4 * targets.size() ? job % 4 : 4) {
+    switch (kind) {
       case 0: t.width_bound = width_lower_bound(config, target, bound); break;
       case 1: t.radius_bound = radius_lower_bound(config, target, bound); break;
       case 2: t.narrowest = certified_narrowest(config, target, GoalMeasure::width, options, verify); break;
       case 3: t.centred = certified_narrowest(config, target, GoalMeasure::radius, options, verify); break;
+      case 4: t.steps_radius_bound = steps_radius_lower_bound(config, target, options.steps, bound); break;
       default: t.steps_bound = steps_width_lower_bound(config, target, options.steps, bound); break;
     }
-    spent[per_target * k + (job < 4 * targets.size() ? job % 4 : 4)] = Clock::now() - job_start;
+    spent[per_target * k + kind] = Clock::now() - job_start;
     progress.done();
   });
   for (std::size_t k = 0; k < targets.size(); ++k) {
@@ -111,6 +114,16 @@ LimitsReport limits(const Config& config, const std::vector<double>& targets_in,
   }
   return report;
 }
+
+namespace {
+
+nlohmann::json steps_json(const std::optional<StepsBound>& b, const char* tried) {
+  if (!b) return nlohmann::json();
+  return {{"steps", b->steps}, {"bound", b->goal.bound}, {"from_reach", b->from_reach}, {tried, b->goal.boxes},
+          {"seconds", b->goal.seconds}};
+}
+
+}  // namespace
 
 nlohmann::json to_json(const LimitsReport& report) {
   nlohmann::json targets = nlohmann::json::array();
@@ -139,13 +152,8 @@ nlohmann::json to_json(const LimitsReport& report) {
                                                     : nlohmann::json()},
                        {"narrowest_controller", controller(t.narrowest)},
                        {"centred_controller", controller(t.centred)},
-                       {"steps_width_lower_bound",
-                        t.steps_bound ? nlohmann::json{{"steps", t.steps_bound->steps},
-                                                       {"bound", t.steps_bound->width.bound},
-                                                       {"from_reach", t.steps_bound->from_reach},
-                                                       {"widths_tried", t.steps_bound->width.boxes},
-                                                       {"seconds", t.steps_bound->width.seconds}}
-                                      : nlohmann::json()},
+                       {"steps_width_lower_bound", steps_json(t.steps_bound, "widths_tried")},
+                       {"steps_radius_lower_bound", steps_json(t.steps_radius_bound, "radii_tried")},
                        {"bounds_timed_out", t.bounds_timed_out()},
                        {"seconds", t.seconds}});
   }

@@ -158,7 +158,94 @@ SimulationReport simulate(const Config& config, const ControllerTable& table, co
   if (lo <= hi) report.final_speed = std::array<double, 2>{lo, hi};
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   report.steps_per_second = report.seconds > 0 ? static_cast<double>(report.steps) / report.seconds : 0.0;
+  // The steady state on the scalar path, a second pass: its time is in
+  // `seconds` but not in `steps_per_second`.
+  if (options.steady_from && *options.steady_from < options.steps && !report.timed_out) {
+    report.steady = steady_speed(config, table, options, *options.steady_from);
+    report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
   return report;
+}
+
+SteadySpeed steady_speed(const Config& config, const ControllerTable& table, const SimulateOptions& options,
+                         int from_step) {
+  if (!(from_step >= 0 && from_step < options.steps)) {
+    throw InputError("simulate: the steady state's first step " + std::to_string(from_step) + " must lie in [0, " +
+                     std::to_string(options.steps) + ")");
+  }
+  if (options.runs < 0 || options.runs > SimulateOptions::kMaxRuns) {
+    throw InputError("simulate: --runs " + std::to_string(options.runs) + " out of range");
+  }
+  // Per run: its sum and a histogram of speeds, joined in run order, so the
+  // answer does not depend on the thread count.
+  constexpr int kBins = 4096;
+  const double smax = config.limits.speed_max;
+  struct Tally {
+    double sum = 0.0;
+    long long samples = 0;
+    bool fell = false;
+    std::vector<std::pair<int, int>> bins;  // (bin, count), sparse
+  };
+  std::vector<Tally> tallies(static_cast<std::size_t>(options.runs));
+  detail::parallel_for(tallies.size(), options.threads, [&](std::size_t r) {
+    RunStream stream(config, options.seed, r);
+    double speed = stream.start_speed();
+    Tally& t = tallies[r];
+    std::vector<int> counts(kBins, 0);
+    for (int k = 0; k < options.steps; ++k) {
+      const Step<double> s = closed_loop_step(table, config.walker, speed, stream.at_step(k));
+      if (first_failure(s)) {
+        t.fell = true;
+        break;
+      }
+      speed = s.speed_next;
+      if (k + 1 < from_step) continue;
+      t.sum += speed;
+      ++t.samples;
+      ++counts[static_cast<std::size_t>(std::clamp(static_cast<int>(speed / smax * kBins), 0, kBins - 1))];
+    }
+    for (int b = 0; b < kBins; ++b) {
+      if (counts[static_cast<std::size_t>(b)] > 0) t.bins.emplace_back(b, counts[static_cast<std::size_t>(b)]);
+    }
+  });
+  SteadySpeed out;
+  out.runs = options.runs;
+  out.steps = options.steps;
+  out.from_step = from_step;
+  std::vector<long long> counts(kBins, 0);
+  double sum = 0.0;
+  for (const Tally& t : tallies) {
+    sum += t.sum;
+    out.samples += t.samples;
+    out.falls += t.fell ? 1 : 0;
+    for (const auto& [b, n] : t.bins) counts[static_cast<std::size_t>(b)] += n;
+  }
+  if (out.samples == 0) return out;
+  out.mean = sum / static_cast<double>(out.samples);
+  // A quantile q: the middle of the first bin where the count reaches q.
+  const auto quantile = [&](double q) {
+    long long seen = 0;
+    for (int b = 0; b < kBins; ++b) {
+      seen += counts[static_cast<std::size_t>(b)];
+      if (static_cast<double>(seen) >= q * static_cast<double>(out.samples)) return (b + 0.5) * smax / kBins;
+    }
+    return smax;
+  };
+  out.p05 = quantile(0.05);
+  out.p95 = quantile(0.95);
+  return out;
+}
+
+nlohmann::json to_json(const SteadySpeed& s) {
+  return {{"method", "Monte Carlo (the paper's protocol: dl once per run, the other errors every step)"},
+          {"runs", s.runs},
+          {"steps", s.steps},
+          {"from_step", s.from_step},
+          {"samples", s.samples},
+          {"mean", s.samples ? nlohmann::json(s.mean) : nlohmann::json()},
+          {"p05", s.samples ? nlohmann::json(s.p05) : nlohmann::json()},
+          {"p95", s.samples ? nlohmann::json(s.p95) : nlohmann::json()},
+          {"falls", s.falls}};
 }
 
 namespace detail {
@@ -199,6 +286,7 @@ nlohmann::json to_json(const SimulationReport& s) {
                       {"seconds", s.seconds},
                       {"steps_per_second", s.steps_per_second}};
   if (s.timed_out) j["timed_out"] = true;
+  if (s.steady) j["steady_speed"] = to_json(*s.steady);
   return j;
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <optional>
 #include <sstream>
 
@@ -31,6 +32,16 @@ bool is_evenly_spaced(const std::vector<double>& speeds) {
 }
 
 }  // namespace
+
+const char* to_string(Arithmetic a) { return a == Arithmetic::binary32 ? "float" : "double"; }
+
+double interpolation_rounding(double largest, Arithmetic arithmetic) {
+  if (arithmetic == Arithmetic::binary32) {
+    return 16.0 * static_cast<double>(std::numeric_limits<float>::epsilon()) * largest +
+           4.0 * static_cast<double>(std::numeric_limits<float>::denorm_min());
+  }
+  return 16.0 * std::numeric_limits<double>::epsilon() * largest + 4.0 * std::numeric_limits<double>::denorm_min();
+}
 
 std::vector<double> evenly_spaced(double hi, int n) {
   std::vector<double> v(static_cast<std::size_t>(std::max(n, 0)));
@@ -91,8 +102,31 @@ void ControllerTable::check_limits(const Limits& limits, const std::string& sour
   }
 }
 
+ControllerTable ControllerTable::in_binary32() const {
+  const auto rounded = [](const std::vector<double>& v) {
+    std::vector<double> out(v.size());
+    for (std::size_t k = 0; k < v.size(); ++k) out[k] = static_cast<double>(static_cast<float>(v[k]));
+    return out;
+  };
+  ControllerTable t(rounded(speeds_), rounded(push_off_), rounded(step_angle_), "the table rounded to float", lines_);
+  t.arithmetic_ = Arithmetic::binary32;
+  return t;
+}
+
+double ControllerTable::node_rounding(const std::vector<double>& values, std::size_t k0, std::size_t k1) const {
+  double largest = 0.0;
+  for (std::size_t k = k0; k <= k1 && k < values.size(); ++k) largest = std::max(largest, std::abs(values[k]));
+  return interpolation_rounding(largest, arithmetic_);
+}
+
 ControlHull ControllerTable::hull(double lo, double hi) const {
   using boost::numeric::hull;
+  // In float, the measured speed itself is rounded first: the hull covers
+  // every float nearest some measurement of [lo, hi].
+  if (arithmetic_ == Arithmetic::binary32) {
+    lo = std::nextafter(static_cast<double>(static_cast<float>(lo)), -std::numeric_limits<double>::infinity());
+    hi = std::nextafter(static_cast<double>(static_cast<float>(hi)), std::numeric_limits<double>::infinity());
+  }
   const Control<Interval> a = at(Interval(lo, lo));
   const Control<Interval> b = at(Interval(hi, hi));
   Interval push = hull(a.push_off, b.push_off);
@@ -104,11 +138,15 @@ ControlHull ControllerTable::hull(double lo, double hi) const {
     push = hull(push, Interval(push_off_[k]));
     angle = hull(angle, Interval(step_angle_[k]));
   }
-  // A few ulps more: the robot's own double-precision interpolation differs
-  // from the real-valued one by a few roundings.
-  constexpr int kUlps = 4;
-  return {Interval(OutwardRounding::down(push.lower(), kUlps), OutwardRounding::up(push.upper(), kUlps)),
-          Interval(OutwardRounding::down(angle.lower(), kUlps), OutwardRounding::up(angle.upper(), kUlps))};
+  // The robot's own interpolation differs from the real-valued one by a few
+  // roundings of the terms (ulps of the nodes, not of the hull's bounds: an
+  // interpolant near 0 between large nodes errs by ulps of the nodes).
+  // Nodes involved: those of the segments holding lo and hi, and between.
+  const std::size_t k0 = segment(lo), k1 = segment(hi) + 1;
+  const double push_rounding = node_rounding(push_off_, k0, k1), angle_rounding = node_rounding(step_angle_, k0, k1);
+  using R = OutwardRounding;
+  return {Interval(R::down(R::down(push.lower()) - push_rounding), R::up(R::up(push.upper()) + push_rounding)),
+          Interval(R::down(R::down(angle.lower()) - angle_rounding), R::up(R::up(angle.upper()) + angle_rounding))};
 }
 
 ControlHull ControllerTable::slope_hull(double lo, double hi) const {

@@ -291,6 +291,16 @@ void summarise(const Config& config, const TransitionTable& loop, VerifyReport& 
 
 }  // namespace
 
+Config with_input_rounding(const Config& config, const ControllerTable& table) {
+  if (table.arithmetic() == Arithmetic::binary64) return config;
+  // |float(y) - y| <= 2^-24 |y| (+ the float underflow) for |y| <= speed_max + dw.
+  Config c = config;
+  const double dw = config.disturbance.speed, largest = OutwardRounding::up(config.limits.speed_max + dw);
+  const double rounding = OutwardRounding::up(0x1p-24 * largest) + static_cast<double>(std::numeric_limits<float>::denorm_min());
+  c.disturbance.speed = OutwardRounding::up(dw + rounding);
+  return c;
+}
+
 VerifyReport verify(const Config& config, const ControllerTable& table, double target, const VerifyOptions& options) {
   require_subnormals();
   if (options.cells < 1 || options.cells > kMaxCells) {
@@ -306,17 +316,19 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   ClosedLoopOptions loop_options = options.closed_loop;
   loop_options.threads = options.threads;
   loop_options.deadline = deadline;
-  const ClosedLoop closed_loop(config, table, loop_options);
-  const Cells cells = enclose_cells(config, closed_loop, target, options, deadline);
+  const Config checked = with_input_rounding(config, table);
+  const ClosedLoop closed_loop(checked, table, loop_options);
+  const Cells cells = enclose_cells(checked, closed_loop, target, options, deadline);
   VerifyReport report;
   report.target = target;
-  report.disturbance = config.disturbance;
+  report.disturbance = checked.disturbance;
+  report.arithmetic = table.arithmetic();
   std::vector<std::optional<Counterexample>> counterexamples;
-  report.cells = classify_cells(config, table, target, cells, options, deadline, counterexamples);
+  report.cells = classify_cells(checked, table, target, cells, options, deadline, counterexamples);
   for (std::optional<Counterexample>& c : counterexamples) {
     if (c) report.counterexamples.push_back(std::move(*c));
   }
-  summarise(config, cells.loop(), report);
+  summarise(checked, cells.loop(), report);
   report.timed_out = past(deadline) && !report.certified;  // a certificate left nothing unknown
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;
@@ -350,6 +362,7 @@ nlohmann::json to_json(const VerifyReport& r) {
   return {{"certified", r.certified},
           {"target", r.target},
           {"disturbance", to_json(r.disturbance)},
+          {"arithmetic", to_string(r.arithmetic)},
           {"safe_fraction", r.safe_fraction},
           {"fails_fraction", r.fails_fraction},
           {"unknown_fraction", r.unknown_fraction},

@@ -62,9 +62,10 @@ inline ControllerTable deadbeat_table(const Config& c, double target, double ste
 
 /// Compiles `dir`/main.c as strict C99 with the project's C compiler into
 /// `dir`/main; the executable's path, or "" (with the command in `command`).
-inline std::string compile_c99(const std::filesystem::path& dir, std::string& command) {
+inline std::string compile_c99(const std::filesystem::path& dir, std::string& command, const std::string& flags = "") {
   const std::string exe = (dir / "main").string();
-  command = std::string(IPWALK_C_COMPILER) + " -std=c99 -Wall -Werror -pedantic -o " + exe + " " + (dir / "main.c").string();
+  command = std::string(IPWALK_C_COMPILER) + " -std=c99 -Wall -Werror -pedantic " + flags + " -o " + exe + " " +
+            (dir / "main.c").string();
   return std::system(command.c_str()) == 0 ? exe : std::string();
 }
 

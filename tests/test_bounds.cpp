@@ -238,10 +238,10 @@ TEST(StepsBound, NoGridChainLandsInAGoalNarrowerThanTheBound) {
     ASSERT_TRUE(b);
     const std::optional<GoalBound> invariant = width_lower_bound(c, target, o);
     EXPECT_TRUE(b->from_reach) << target;
-    EXPECT_GT(b->width.bound, invariant->bound + 0.01) << target;
+    EXPECT_GT(b->goal.bound, invariant->bound + 0.01) << target;
     const double up = grid_chain_width(c, target, 3, true, 40), down = grid_chain_width(c, target, 3, false, 40);
-    EXPECT_LE(b->width.bound, std::max(up, down)) << target << ": a grid chain lands in a narrower goal";
-    EXPECT_LT(std::max(up, down), b->width.bound + 0.03) << target;
+    EXPECT_LE(b->goal.bound, std::max(up, down)) << target << ": a grid chain lands in a narrower goal";
+    EXPECT_LT(std::max(up, down), b->goal.bound + 0.03) << target;
   }
 }
 
@@ -266,9 +266,9 @@ TEST(StepsBound, NoCertifiedDesignIsNarrowerThanTheBound) {
       ASSERT_TRUE(cert.certified && cert.goal_set && cert.max_steps_to_goal) << c.name << " " << steps;
       const std::optional<StepsBound> b = steps_width_lower_bound(c, target, *cert.max_steps_to_goal, o);
       ASSERT_TRUE(b);
-      EXPECT_LE(b->width.bound, (*cert.goal_set)[1] - (*cert.goal_set)[0])
+      EXPECT_LE(b->goal.bound, (*cert.goal_set)[1] - (*cert.goal_set)[0])
           << c.name << ": certified in " << *cert.max_steps_to_goal << " steps, yet the bound is above its width";
-      EXPECT_GE(b->width.bound, width_lower_bound(c, target, o)->bound);
+      EXPECT_GE(b->goal.bound, width_lower_bound(c, target, o)->bound);
     }
   }
 }

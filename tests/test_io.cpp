@@ -170,5 +170,60 @@ int main(void) {
   EXPECT_EQ(lines, 401);
 }
 
+/// The float and double headers, compiled with warnings as errors and FMA
+/// contraction on (-O2 -march=native -ffp-contract=fast) or off, evaluate
+/// 10^6 random measured speeds within their stated bound of the real-valued
+/// interpolant of their own nodes (the enclosure the certificate uses).
+TEST(CHeader, FloatAndDoubleHeadersStayWithinTheirRoundingBound) {
+  // Near-jumps and nodes near 0 beside large ones: where rounding is largest.
+  const ControllerTable t64({0.0, 0.5838640025846958, 0.61, 1.7831016403259328, 1.79, 2.5573423705088847},
+                            {9.214524191429074, 9.214524191429074, 3.3, 1.0443055175278781e-05, 12.1, 0.0},
+                            {0.45, 0.2, 0.21, 0.31, 0.05, 0.5});
+  const auto dir = std::filesystem::temp_directory_path() / ("ipwalk-float-header-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  for (const ControllerTable& t : {t64, t64.in_binary32()}) {
+    const bool single = t.arithmetic() == Arithmetic::binary32;
+    write_text((dir / "ctrl.h").string(), table_to_c_header(t, "ctrl", "test table"));
+    const std::string type = single ? "float" : "double";
+    // Random measured speeds over [-0.3, 2.9] from a 64-bit LCG, in the header's type.
+    std::ofstream((dir / "main.c").string()) << "#include <stdio.h>\n#include \"ctrl.h\"\n"
+        << "int main(void) {\n  unsigned long long s = 12345u;\n  long i;\n  FILE* f = fopen(\"" << (dir / "out.bin").string()
+        << "\", \"wb\");\n  if (!f) return 1;\n  for (i = 0; i < 1000000; ++i) {\n"
+        << "    " << type << " y, p, phi;\n    double r;\n"
+        << "    s = s * 6364136223846793005ULL + 1442695040888963407ULL;\n"
+        << "    r = (double)(s >> 11) * (1.0 / 9007199254740992.0);\n"
+        << "    y = (" << type << ")(-0.3 + 3.2 * r);\n"
+        << "    ctrl_control(y, &p, &phi);\n"
+        << "    { double out[3]; out[0] = (double)y; out[1] = (double)p; out[2] = (double)phi; fwrite(out, sizeof out, 1, f); }\n"
+        << "  }\n  fclose(f);\n  return 0;\n}\n";
+    for (const std::string flags : {"-Wextra -Wconversion -O2 -march=native -ffp-contract=fast", "-Wextra -Wconversion -O0"}) {
+      std::string compile;
+      const std::string exe = testing::compile_c99(dir, compile, flags);
+      ASSERT_FALSE(exe.empty()) << compile;
+      ASSERT_EQ(std::system(exe.c_str()), 0) << exe;
+      std::ifstream in(dir / "out.bin", std::ios::binary);
+      double row[3];
+      long rows = 0, inexact = 0;
+      while (in.read(reinterpret_cast<char*>(row), sizeof row)) {
+        ++rows;
+        const Control<Interval> exact = t.at(Interval(row[0]));
+        const std::size_t k = t.segment(row[0]);
+        const double push_bound = t.node_rounding(t.push_off(), k, k + 1);
+        const double angle_bound = t.node_rounding(t.step_angle(), k, k + 1);
+        const auto within = [](double v, const Interval& x, double bound) {
+          return v >= x.lower() - bound && v <= x.upper() + bound;
+        };
+        ASSERT_TRUE(within(row[1], exact.push_off, push_bound)) << type << " " << flags << " at " << row[0];
+        ASSERT_TRUE(within(row[2], exact.step_angle, angle_bound)) << type << " " << flags << " at " << row[0];
+        if (!boost::numeric::in(row[1], exact.push_off)) ++inexact;
+      }
+      EXPECT_EQ(rows, 1000000) << type << " " << flags;
+      // Float rounding is far wider than the double enclosure: the check sees it.
+      if (single) EXPECT_GT(inexact, 100000) << flags;
+    }
+  }
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace ipwalk

@@ -58,6 +58,64 @@ TEST(ControllerTable, HullContainsEveryInterpolatedValue) {
   EXPECT_NEAR(h.step_angle.lower(), 0.20, 1e-12);  // the node inside
 }
 
+/// A soundness review's finding: between a large node and one near 0 the
+/// double interpolation errs by ulps of the large node, so a hull widened by
+/// ulps of its own (tiny) bound missed it by 8.87e-16.
+TEST(ControllerTable, HullCoversTheRoundingOfLargeNodesNearZero) {
+  const double x0 = 0.5838640025846958, x1 = 1.7831016403259328, p0 = 9.214524191429074, p1 = 1.0443055175278781e-05;
+  const ControllerTable t({0.0, x0, x1, 2.5}, {p0, p0, p1, p1}, {0.2, 0.2, 0.3, 0.3});
+  const double y = std::nextafter(x1, -std::numeric_limits<double>::infinity());
+  const Control<double> u = t.at(y);
+  EXPECT_LT(u.push_off, p1) << "the case of the finding: the double result lies below both nodes' hull";
+  EXPECT_TRUE(boost::numeric::in(u.push_off, t.hull(y, y).push_off));
+  EXPECT_TRUE(boost::numeric::in(u.push_off, t.hull(0.5 * (x0 + x1), y).push_off));
+  // Every double evaluation near that end, FMA-contracted or not, lies in the hull.
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> near_end(x1 - 1e-6, x1);
+  for (int i = 0; i < 100000; ++i) {
+    const double at = near_end(rng);
+    const double s = (at - x0) / (x1 - x0);
+    const double fused = std::fma(p1 - p0, s, p0);
+    const ControlHull h = t.hull(at, at);
+    ASSERT_TRUE(boost::numeric::in(t.at(at).push_off, h.push_off)) << at;
+    ASSERT_TRUE(boost::numeric::in(fused, h.push_off)) << at;
+  }
+}
+
+/// The float table: nodes rounded to float, and hulls that hold every
+/// float evaluation of every float measurement of the range.
+TEST(ControllerTable, Binary32HullHoldsFloatEvaluations) {
+  const ControllerTable t = three_nodes().in_binary32();
+  EXPECT_EQ(t.arithmetic(), Arithmetic::binary32);
+  for (double v : t.push_off()) EXPECT_EQ(v, static_cast<double>(static_cast<float>(v)));
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> x(-0.5, 2.5), w(0.0, 0.01);
+  const auto& s = t.speeds();
+  const auto& p = t.push_off();
+  for (int i = 0; i < 20000; ++i) {
+    const double lo = x(rng), hi = lo + w(rng);
+    const ControlHull h = t.hull(lo, hi);
+    for (int k = 0; k <= 8; ++k) {
+      const float y = static_cast<float>(lo + (hi - lo) * k / 8);
+      float push;
+      if (!(y > static_cast<float>(s.front()))) push = static_cast<float>(p.front());
+      else if (!(y < static_cast<float>(s.back()))) push = static_cast<float>(p.back());
+      else {
+        std::size_t j = 0;
+        while (j + 2 < s.size() && static_cast<float>(s[j + 1]) <= y) ++j;
+        const float a = static_cast<float>(s[j]), b = static_cast<float>(s[j + 1]);
+        const float tf = (y - a) / (b - a);
+        push = static_cast<float>(p[j]) + (static_cast<float>(p[j + 1]) - static_cast<float>(p[j])) * tf;
+      }
+      ASSERT_TRUE(boost::numeric::in(static_cast<double>(push), h.push_off)) << lo << " " << hi << " " << y;
+    }
+  }
+  // A double hull would be narrower: the float one is wider by about float ulps.
+  const ControlHull h64 = three_nodes().hull(0.7, 0.7), h32 = t.hull(0.7, 0.7);
+  EXPECT_GT(boost::numeric::width(h32.push_off), 100 * boost::numeric::width(h64.push_off));
+  EXPECT_LT(boost::numeric::width(h32.push_off), 1e-4);
+}
+
 TEST(ControllerTable, RejectsBadTables) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   EXPECT_THROW(ControllerTable({0.0}, {1.0}, {0.2}), InputError);

@@ -131,47 +131,88 @@ std::string bound_text(const std::optional<GoalBound>& b) {
   return b ? fixed(b->bound) + (b->timed_out ? "*" : "") : std::string("-");
 }
 
-void print_design(const DesignReport& report, std::ostream& out) {
-  out << "| controller | target (rad/s) | certified | goal set (rad/s) | width | worst-case steps | proved width >= | "
-         "ratio | nodes | seconds |\n"
-      << "|---|---|---|---|---|---|---|---|---|---|\n";
+/// "x / bound" to two digits, "-" without a positive bound.
+std::string ratio_text(std::optional<double> x, const std::optional<GoalBound>& b) {
+  return x && b && b->bound > 0.0 ? fixed(*x / b->bound, 2) : std::string("-");
+}
+
+/// The certified points of a front without the dominated ones (another
+/// point has at most as many worst-case steps and a goal no larger).
+std::vector<std::pair<int, double>> certified_front(const DesignedController& c, GoalMeasure measure) {
+  std::vector<std::pair<int, double>> points;
+  for (const FrontPoint& p : c.front) {
+    if (p.certified && p.certified_max_steps) {
+      points.emplace_back(*p.certified_max_steps, measure_of(*p.certified_goal_set, c.target, measure));
+    }
+  }
+  std::sort(points.begin(), points.end());
+  std::vector<std::pair<int, double>> kept;
+  // Sorted by steps, then size: a point is kept if it is smaller than every one before it.
+  for (const auto& p : points) {
+    if (kept.empty() || p.second < kept.back().second) kept.push_back(p);
+  }
+  return kept;
+}
+
+/// The stronger of a controller's two proved radius bounds (any steps, and
+/// within its own worst-case steps).
+std::optional<GoalBound> best_radius_bound(const DesignedController& c) {
+  std::optional<GoalBound> b = c.radius_bound;
+  if (c.steps_radius_bound && (!b || c.steps_radius_bound->goal.bound > b->bound)) b = c.steps_radius_bound->goal;
+  return b;
+}
+
+void print_design(const DesignReport& report, GoalMeasure measure, std::ostream& out) {
+  out << "| controller | target (rad/s) | certified | goal set (rad/s) | radius | proved radius >= | within its steps >= | "
+         "ratio | width | steady speed, mean [5-95 %] | worst-case steps | nodes | seconds |\n"
+      << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const DesignedController& c : report.controllers) {
     const VerifyReport& r = c.certificate;
     const bool goal = c.table && r.goal_set;
-    const double width = goal ? (*r.goal_set)[1] - (*r.goal_set)[0] : 0.0;
+    const double radius = goal ? measure_of(*r.goal_set, c.target, GoalMeasure::radius) : 0.0;
+    const auto value = [&](double x) { return goal ? fixed(x) : std::string("-"); };
+    const std::string steady = c.steady && c.steady->samples > 0
+                                   ? fixed(c.steady->mean) + " [" + fixed(c.steady->p05) + ", " + fixed(c.steady->p95) + "]"
+                                   : std::string("-");
     out << "| " << c.name << " | " << fixed(c.target) << " | " << (c.certified() ? "yes" : "NO") << " | "
         << (goal ? "[" + fixed((*r.goal_set)[0]) + ", " + fixed((*r.goal_set)[1]) + "]" : std::string("none")) << " | "
-        << (goal ? fixed(width) : std::string("-")) << " | "
+        << value(radius) << " | " << bound_text(c.radius_bound) << " | "
+        << (c.steps_radius_bound ? bound_text(c.steps_radius_bound->goal) : std::string("-")) << " | "
+        << (goal ? ratio_text(radius, best_radius_bound(c)) : std::string("-")) << " | "
+        << value(goal ? (*r.goal_set)[1] - (*r.goal_set)[0] : 0.0) << " | " << steady << " | "
         << (c.table ? steps_text(r.max_steps_to_goal) : std::string("-")) << " | "
-        << bound_text(c.width_bound) << " | "
-        << (goal && c.width_bound && c.width_bound->bound > 0.0 ? fixed(width / c.width_bound->bound, 2) : std::string("-"))
-        << " | " << (c.table ? std::to_string(c.table->size()) : std::string("-")) << " | " << fixed(c.seconds, 3)
-        << " |\n";
+        << (c.table ? std::to_string(c.table->size()) : std::string("-")) << " | " << fixed(c.seconds, 3) << " |\n";
   }
   out << "total " << fixed(report.seconds, 3) << " s\n";
+  const std::string size = measure == GoalMeasure::radius ? "goal radius" : "goal width";
   for (const DesignedController& c : report.controllers) {
-    out << c.name << " front (design engine; worst-case steps: goal width):";
-    for (const FrontPoint& p : c.front) out << "  " << p.max_steps << ": " << fixed(p.width);
+    out << c.name << " front (design engine; worst-case steps: " << size << "):";
+    for (const FrontPoint& p : c.front) out << "  " << p.max_steps << ": " << fixed(measure_of(p.goal_set, c.target, measure));
     out << "\n";
-    if (std::none_of(c.front.begin(), c.front.end(), [](const FrontPoint& p) { return p.certified; })) continue;
-    out << c.name << " front, certified (worst-case steps: goal width):";
-    for (const FrontPoint& p : c.front) {
-      if (p.certified) out << "  " << (p.certified_max_steps ? std::to_string(*p.certified_max_steps) : "none") << ": "
-                          << fixed((*p.certified_goal_set)[1] - (*p.certified_goal_set)[0]);
-    }
+    const std::vector<std::pair<int, double>> certified = certified_front(c, measure);
+    if (certified.empty()) continue;
+    out << c.name << " front, certified (worst-case steps: " << size << "):";
+    for (const auto& [steps, x] : certified) out << "  " << steps << ": " << fixed(x);
     out << "\n";
   }
   for (const DesignedController& c : report.controllers) {
     if (!c.steps_bound || !c.certificate.goal_set) continue;
-    const double width = (*c.certificate.goal_set)[1] - (*c.certificate.goal_set)[0], bound = c.steps_bound->width.bound;
+    const double width = (*c.certificate.goal_set)[1] - (*c.certificate.goal_set)[0], bound = c.steps_bound->goal.bound;
     out << c.name << ": no static feedback gets every speed into a goal set narrower than " << fixed(bound)
-        << (c.steps_bound->width.timed_out ? "*" : "") << " within " << c.steps_bound->steps
+        << (c.steps_bound->goal.timed_out ? "*" : "") << " within " << c.steps_bound->steps
         << " worst-case steps (proved"
-        << (c.steps_bound->width.timed_out ? ", stopped by the time limit"
+        << (c.steps_bound->goal.timed_out ? ", stopped by the time limit"
             : c.steps_bound->from_reach    ? ""
                                            : ": the invariant bound")
         << "); this one is "
         << (bound > 0.0 ? fixed(width / bound, 2) + "x that" : std::string("-")) << "\n";
+  }
+  for (const DesignedController& c : report.controllers) {
+    if (!c.float_certificate) continue;
+    const VerifyReport& f = *c.float_certificate;
+    out << c.name << " float header: " << (f.certified && f.max_steps_to_goal ? "certified" : "NOT certified")
+        << " in binary32, goal set " << range_text(f.goal_set) << ", worst-case steps " << steps_text(f.max_steps_to_goal)
+        << "\n";
   }
   for (const DesignedController& c : report.controllers) {
     if (!c.note.empty()) out << "WARNING: " << c.name << ": " << c.note << "\n";
@@ -200,16 +241,17 @@ void print_limits(const LimitsReport& report, std::ostream& out) {
                  : std::string("none"))
         << " | " << fixed(t.seconds, 3) << " |\n";
   }
-  for (const TargetLimits& t : report.targets) {
-    if (!t.steps_bound) continue;
-    const StepsBound& b = *t.steps_bound;
-    out << "target " << fixed(t.target) << ", entered from all of [0, speed_max] within " << b.steps
-        << " worst-case steps: proved width >= " << fixed(b.width.bound) << (b.width.timed_out ? "*" : "")
-        << (b.width.timed_out ? " (stopped by the time limit: proved, but weaker)"
+  const auto steps_line = [&](double target, const StepsBound& b, const char* size) {
+    out << "target " << fixed(target) << ", entered from all of [0, speed_max] within " << b.steps
+        << " worst-case steps: proved " << size << " >= " << fixed(b.goal.bound) << (b.goal.timed_out ? "*" : "")
+        << (b.goal.timed_out ? " (stopped by the time limit: proved, but weaker)"
             : b.from_reach    ? " (the reach proof)"
                               : " (the invariant bound: the reach proof adds nothing)")
-        << ", "
-        << fixed(b.width.seconds, 1) << " s\n";
+        << ", " << fixed(b.goal.seconds, 1) << " s\n";
+  };
+  for (const TargetLimits& t : report.targets) {
+    if (t.steps_bound) steps_line(t.target, *t.steps_bound, "width");
+    if (t.steps_radius_bound) steps_line(t.target, *t.steps_radius_bound, "radius");
   }
   out << "total " << fixed(report.seconds, 3) << " s\n";
 }
@@ -220,7 +262,7 @@ struct Args {
   std::optional<double> target;
   std::optional<int> cells, points;
   std::vector<double> targets;
-  std::string max_steps = "3", target_range;
+  std::string max_steps = "3", target_range, objective = "radius";
   int limit_steps = 0;  ///< limits --steps
   VerifyOptions verify;
   SimulateOptions simulate;
@@ -350,10 +392,16 @@ int run_simulate(const Config& config, const Args& a) {
     std::cout << "TIME LIMIT reached: " << report.runs << " of " << a.simulate.runs << " runs done\n";
   }
   print_simulation(a.table_path, report, std::cout);
+  if (report.steady && report.steady->samples > 0) {
+    const SteadySpeed& steady = *report.steady;
+    std::cout << "  steady-state speed (steps " << steady.from_step << " on, Monte Carlo): mean " << fixed(steady.mean)
+              << " rad/s, 5-95 % [" << fixed(steady.p05) << ", " << fixed(steady.p95) << "]\n";
+  }
   if (!a.json_path.empty()) {
     write_json(a.json_path, exported("ipwalk-simulate", config, a.config_path,
                                      {{"table", a.table_path}, {"runs", a.simulate.runs}, {"steps", a.simulate.steps},
                                       {"seed", a.simulate.seed},
+                                      {"steady_from", a.simulate.steady_from ? nlohmann::json(*a.simulate.steady_from) : nlohmann::json()},
                                       {"target", a.target ? nlohmann::json(*a.target) : nlohmann::json()}},
                                      to_json(report)));
   }
@@ -493,12 +541,14 @@ std::string exact(double x) {
 
 /// What a robot's code may want beside the table: version, target, goal set,
 /// worst-case steps, speed range and the box D the certificate holds for.
-std::vector<std::pair<std::string, std::string>> header_defines(const DesignedController& c, const Config& config) {
-  const VerifyReport& r = c.certificate;
+/// `r`: the certificate of the header's own arithmetic (the float one for the float header).
+std::vector<std::pair<std::string, std::string>> header_defines(const DesignedController& c, const VerifyReport& r,
+                                                                const Config& config) {
   const Disturbance& d = config.disturbance;
+  const bool certified = c.table && r.certified && r.max_steps_to_goal.has_value();
   std::vector<std::pair<std::string, std::string>> out = {
       {"IPWALK_VERSION", std::string("\"") + ipwalk::version + "\""},
-      {"CERTIFIED", c.certified() ? "1" : "0"},
+      {"CERTIFIED", certified ? "1" : "0"},
       {"TARGET", exact(c.target)},
       {"SPEED_MIN", "0.0"},
       {"SPEED_MAX", exact(config.limits.speed_max)},
@@ -514,8 +564,25 @@ std::vector<std::pair<std::string, std::string>> header_defines(const DesignedCo
   return out;
 }
 
+/// The controller's C headers: `<stem>.h` in double and, with a float
+/// certificate, `<stem>-float.h` in float, each saying what its own proof covers.
+void write_headers(const DesignedController& c, const Config& config, const Args& a, const std::string& stem) {
+  const auto comment = [&](const VerifyReport& r, const char* arithmetic) {
+    return c.name + ": target " + fixed(c.target, 6) + " rad/s, " + (r.certified ? "certified" : "NOT certified") +
+           " by ipwalk in " + arithmetic + " over the disturbance box of " + a.config_path;
+  };
+  write_text(stem + ".h", table_to_c_header(*c.table, c_symbol(c.name), comment(c.certificate, "double"),
+                                            header_defines(c, c.certificate, config)));
+  if (c.float_table && c.float_certificate) {
+    write_text(stem + "-float.h",
+               table_to_c_header(*c.float_table, c_symbol(c.name + "_f32"), comment(*c.float_certificate, "float"),
+                                 header_defines(c, *c.float_certificate, config)));
+  }
+}
+
 nlohmann::json design_settings(const Args& a) {
   return {{"max_steps", a.max_steps},
+          {"objective", a.objective},
           {"max_nodes", a.design.max_nodes ? nlohmann::json(*a.design.max_nodes) : nlohmann::json("config")},
           {"excesses", a.design.excesses},
           {"attempts", a.design.attempts},
@@ -570,6 +637,7 @@ nlohmann::json mat_stability(const std::string& method, const std::vector<std::o
 
 int run_design(const Config& config, Args a) {
   a.design.max_steps = parse_max_steps(a.max_steps);
+  a.design.objective = a.objective == "width" ? GoalMeasure::width : GoalMeasure::radius;
   prepare_out_dir(a.out_dir);
   const bool terminal = isatty(STDERR_FILENO) != 0;
   const DesignReport report = design(config, a.targets, a.design, [&](const std::string& message) {
@@ -584,13 +652,10 @@ int run_design(const Config& config, Args a) {
     j["config_file"] = a.config_path;
     j["settings"] = design_settings(a);
     j["reproduce"] = "ipwalk design " + a.config_path + " --target " + exact(c.target) + " --max-steps " + a.max_steps +
+                     " --objective " + a.objective +
                      (a.design.max_nodes ? " --max-nodes " + std::to_string(*a.design.max_nodes) : std::string());
     write_json(stem + ".json", j);
-    write_text(stem + ".h", table_to_c_header(*c.table, c_symbol(c.name),
-                                              c.name + ": target " + fixed(c.target, 6) + " rad/s, " +
-                                                  (c.certificate.certified ? "certified" : "NOT certified") +
-                                                  " by ipwalk over the disturbance box of " + a.config_path,
-                                              header_defines(c, config)));
+    write_headers(c, config, a, stem);
     if (a.format == "mat") {
       MatTables mat;
       mat.speeds = c.table->speeds();
@@ -606,7 +671,7 @@ int run_design(const Config& config, Args a) {
   }
   write_json((std::filesystem::path(a.out_dir) / "report.json").string(),
              exported("ipwalk-design-report", config, a.config_path, design_settings(a), to_json(report, a.config_path)));
-  print_design(report, std::cout);
+  print_design(report, a.design.objective, std::cout);
   for (const DesignedController& c : report.controllers) {
     if (c.timed_out && !c.certified()) std::cout << "TIME LIMIT reached: " << c.name << " is not certified (unknown)\n";
   }
@@ -892,6 +957,10 @@ void add_table_commands(CLI::App& app, const OptionKit& k, Commands& c) {
   c.simulate->add_option("--seed", k.a.simulate.seed, "master seed")->check(k.seed);
   c.simulate->add_option("--threads", k.a.simulate.threads, "threads (0 = all cores)")->check(k.threads);
   c.simulate->add_option("--target", k.a.target, "for .mat tables: the wTarget column nearest to this");
+  c.simulate->add_option("--steady-from", k.a.simulate.steady_from,
+                         "report the speed walked at (mean, 5-95 %) over the steps from this one on (default 100)")
+      ->capture_default_str()
+      ->check(k.non_negative);
   k.time_limit(c.simulate, k.a.simulate.time_limit, "; runs not started are not run, exit 1");
   c.simulate->add_option("--json", k.a.json_path, "write the report as JSON");
 
@@ -905,8 +974,12 @@ void add_design_commands(CLI::App& app, const OptionKit& k, Commands& c) {
   c.design->add_option("--out", k.a.out_dir, "output folder (default: results)");
   c.design->add_option("--target", k.a.targets, "target speeds, rad/s (default: the config's)");
   c.design->add_option("--max-steps", k.a.max_steps,
-                         "export the narrowest certified goal set entered within this many worst-case steps, or 'none' "
-                         "for the narrowest with any finite count (default 3)");
+                         "export the smallest certified goal set entered within this many worst-case steps, or 'none' "
+                         "for the smallest with any finite count (default 3)");
+  c.design->add_option("--objective", k.a.objective,
+                       "what 'smallest goal set' means: radius (the largest distance from the target to its edges; "
+                       "ties by width) or width (default radius)")
+      ->check(CLI::IsMember({"radius", "width"}));
   c.design->add_option("--max-nodes", k.a.design.max_nodes, "most table nodes (default: the config's engine.max_nodes)")
       ->check(CLI::Range(4, 100000));
   c.design->add_flag("--steps-bound", k.a.design.steps_bound,

@@ -60,12 +60,14 @@ struct GoalBound {
 std::optional<GoalBound> width_lower_bound(const Config& config, double target, const BoundOptions& options = {});
 std::optional<GoalBound> radius_lower_bound(const Config& config, double target, const BoundOptions& options = {});
 
-/// A proved lower bound on the width of a goal set that every speed enters
-/// within a number of worst-case steps.
+/// A proved lower bound on the width (or the radius about the target) of a
+/// goal set that every speed enters within a number of worst-case steps.
 struct StepsBound {
   int steps = 0;
-  GoalBound width;          ///< bound: no such goal set holding the target is narrower; boxes: widths tried
-  bool from_reach = false;  ///< the reach proof raised it above width_lower_bound's
+  /// bound: no such goal set holding the target is narrower (has a smaller
+  /// radius); boxes: widths (radii) tried
+  GoalBound goal;
+  bool from_reach = false;  ///< the reach proof raised it above the invariance bound
 };
 
 /// The proved lower bound on the width of any goal set [a, b] holding
@@ -79,6 +81,13 @@ struct StepsBound {
 /// goal. Widths bisected to options.tolerance; same assumptions as above.
 std::optional<StepsBound> steps_width_lower_bound(const Config& config, double target, int steps,
                                                   const BoundOptions& options = {});
+
+/// The same for the radius max(target - a, b - target): every goal of radius
+/// at most r lies inside [target - r, target + r], so refuting the chains'
+/// entry into that one interval refutes them all; bisected on r from
+/// radius_lower_bound's bound.
+std::optional<StepsBound> steps_radius_lower_bound(const Config& config, double target, int steps,
+                                                   const BoundOptions& options = {});
 
 /// The inner test, exposed for tests: true when it is proved that no command
 /// keeps every true speed of [speed_lo, speed_hi] stepping fall-free into

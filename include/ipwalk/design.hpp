@@ -13,18 +13,23 @@
 #include "ipwalk/bounds.hpp"
 #include "ipwalk/front.hpp"
 #include "ipwalk/model.hpp"
+#include "ipwalk/simulate.hpp"
 #include "ipwalk/table.hpp"
 #include "ipwalk/verify.hpp"
 
 namespace ipwalk {
 
 struct DesignOptions {
-  /// The exported point of the front: the narrowest goal set that every
-  /// speed enters within this many worst-case steps; nullopt: the narrowest
+  /// What "smallest goal set" means: the radius about the target (the
+  /// largest distance from the target to the goal's edges, so that the
+  /// target sits near the middle; ties broken by width), or the width.
+  GoalMeasure objective = GoalMeasure::radius;
+  /// The exported point of the front: the smallest goal set that every
+  /// speed enters within this many worst-case steps; nullopt: the smallest
   /// with any finite number.
   std::optional<int> max_steps = 3;
   std::optional<int> max_nodes;  ///< default: the config's engine.max_nodes
-  /// Goal widths of the front, relative to the narrowest invariant goal: (1 + r) times it.
+  /// Goal sizes of the front (in `objective`), relative to the smallest invariant goal: (1 + r) times it.
   std::vector<double> excesses = {0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0, 1.5};
   int attempts = 5;   ///< widenings of the goal when the certificate falls short of the design
   bool certify_front = false;  ///< also build and certify a table for every point of the front
@@ -35,6 +40,17 @@ struct DesignOptions {
   /// entered within its certified worst-case steps (steps_width_lower_bound,
   /// with `bound`'s options; 1-11 s a target).
   bool steps_bound = false;
+  /// Also prove, per certified controller, the radius bound of goal sets
+  /// entered within its certified worst-case steps (steps_radius_bound,
+  /// with `bound`'s options; 0.1-1.5 s a target).
+  bool steps_radius_bound = true;
+  /// The speed each certified controller walks at (DesignedController::
+  /// steady): a Monte Carlo of this many runs of `steady_steps` steps, from
+  /// step 100 on (0 runs: none).
+  int steady_runs = 200, steady_steps = 1000;
+  /// Also certify each certified table as a `float` robot evaluates it
+  /// (ControllerTable::in_binary32: DesignedController::float_certificate).
+  bool float_table = true;
   int threads = 0;    ///< 0 = all cores; the result does not depend on it
   VerifyOptions verify;  ///< cells default to config.verify_cells
   /// Seconds in all (0: none). Past it no certificate is finished: the
@@ -49,6 +65,7 @@ struct FrontPoint {
   int max_steps = 0;
   Range goal_set{};
   double width = 0.0;
+  double radius = 0.0;  ///< the largest distance from the target to an edge of goal_set
   bool certified = false;                  ///< a table for this point was built and certified
   std::optional<Range> certified_goal_set;
   std::optional<int> certified_max_steps;  ///< none: some speed is not proved to arrive
@@ -66,9 +83,18 @@ struct DesignedController {
   std::optional<Range> narrowest;        ///< the design engine's narrowest invariant goal
   std::vector<FrontPoint> front;         ///< the design engine's front (steps ascending)
   std::optional<GoalBound> width_bound;  ///< proved: no goal set of any static feedback is narrower
+  std::optional<GoalBound> radius_bound;  ///< proved: none has a smaller radius about the target
   /// Proved (DesignOptions::steps_bound): none is narrower that every speed
   /// enters within the certified worst-case steps.
   std::optional<StepsBound> steps_bound;
+  /// Proved (DesignOptions::steps_radius_bound): none has a smaller radius
+  /// that every speed enters within the certified worst-case steps.
+  std::optional<StepsBound> steps_radius_bound;
+  std::optional<SteadySpeed> steady;     ///< the speed it walks at (Monte Carlo), if certified
+  /// With DesignOptions::float_table: the table rounded to float and its own
+  /// certificate in binary32 (the float header's).
+  std::optional<ControllerTable> float_table;
+  std::optional<VerifyReport> float_certificate;
   int attempts = 0;                      ///< tables built before this one was kept
   std::string note;                      ///< why it is not certified, or falls short of what was asked
   bool timed_out = false;                ///< the time limit stopped the design or its certificate: unknown

@@ -64,10 +64,6 @@ struct SwitchPlan {
 /// route through intermediates beats switching directly.
 std::vector<SwitchPlan> switch_plans(const SwitchingMatrix& steps);
 
-/// A bound on the rounding of the double-precision interpolation
-/// a + (b - a) t, 0 <= t <= 1, for node values up to `largest` in magnitude
-/// (a few roundings of quantities no larger than 3 * largest, with room).
-double interpolation_rounding(double largest);
 /// A proved bound on |value - K(speed)| for K's real-valued interpolant.
 double sampling_error(const ControllerTable& table, double speed, const Control<double>& value);
 /// K sampled on `grid` in double, and the largest sampling_error.

@@ -112,21 +112,26 @@ std::optional<LinearRange> parse_linear_range(const std::string& text);
 void write_text(const std::string& path, const std::string& text);
 
 /// A dependency-free C99 header holding the table and an interpolation
-/// function `<symbol>_control(double measured, double* push_off, double* step_angle)`
-/// that reproduces ControllerTable::at.
+/// function `<symbol>_control(T measured, T* push_off, T* step_angle)` that
+/// reproduces ControllerTable::at, in the table's arithmetic (T double, or
+/// float for a binary32 table), with the rounding bound it is certified for.
 /// `defines` become `#define <SYMBOL>_<name> <value>` (the target, goal set, D, ...).
 std::string table_to_c_header(const ControllerTable& table, const std::string& symbol,
                               const std::string& comment,
                               const std::vector<std::pair<std::string, std::string>>& defines = {});
 
-/// A C initializer `{ v0, v1, ... }` of doubles that read back bit for bit
-/// (17 significant digits), four per line after `indent`.
-std::string c_initializer(const std::vector<double>& values, const std::string& indent);
-/// C99 source of `static inline void <function>(<params>double measured,
-/// double* push_off, double* step_angle)`: the lookup of ControllerTable::at
-/// over C arrays (or expressions indexable by [k]) of `nodes` entries.
+/// A C initializer `{ v0, v1, ... }` that reads back bit for bit: doubles
+/// (17 significant digits), or with binary32 floats (9 digits and an `f`
+/// suffix; the values must be floats already), four per line after `indent`.
+std::string c_initializer(const std::vector<double>& values, const std::string& indent,
+                          Arithmetic arithmetic = Arithmetic::binary64);
+/// C99 source of `static inline void <function>(<params>T measured, T*
+/// push_off, T* step_angle)`, T double (binary64) or float (binary32): the
+/// lookup of ControllerTable::at over C arrays (or expressions indexable by
+/// [k]) of `nodes` entries, every operation in T.
 std::string c_control_function(const std::string& function, const std::string& params, const std::string& speeds,
-                               const std::string& push_off, const std::string& step_angle, const std::string& nodes);
+                               const std::string& push_off, const std::string& step_angle, const std::string& nodes,
+                               Arithmetic arithmetic = Arithmetic::binary64);
 
 /// The config as values, with the parameter file's key names.
 nlohmann::json to_json(const Config& config);

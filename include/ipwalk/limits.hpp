@@ -19,8 +19,9 @@ struct LimitsOptions {
   /// Widenings of the narrowest invariant goal tried for a certified
   /// controller, as shares of its width (or radius), smallest first.
   std::vector<double> excesses = {0.005, 0.01, 0.02, 0.04, 0.08};
-  /// > 0: also prove, per target, the width bound of goal sets every speed
-  /// enters within this many worst-case steps (steps_width_lower_bound).
+  /// > 0: also prove, per target, the width and the radius bounds of goal
+  /// sets every speed enters within this many worst-case steps
+  /// (steps_width_lower_bound, steps_radius_lower_bound).
   int steps = 0;
   int threads = 0;       ///< 0 = all cores; the result does not depend on it
   VerifyOptions verify;  ///< cells default to config.verify_cells
@@ -30,7 +31,8 @@ struct LimitsOptions {
 struct TargetLimits {
   double target = 0.0;
   std::optional<GoalBound> width_bound, radius_bound;  ///< proved lower bounds
-  std::optional<StepsBound> steps_bound;               ///< proved, if options.steps > 0
+  std::optional<StepsBound> steps_bound;               ///< proved width bound, if options.steps > 0
+  std::optional<StepsBound> steps_radius_bound;        ///< proved radius bound, if options.steps > 0
   /// The certified controllers of the upper bounds: the narrowest goal set,
   /// and the one of least radius about the target.
   std::optional<DesignedController> narrowest, centred;
@@ -55,7 +57,7 @@ LimitsReport limits(const Config& config, const std::vector<double>& targets, co
 
 /// {"targets": [{"target", "width_lower_bound", "width_upper_bound", "radius_lower_bound",
 /// "radius_upper_bound", "goal_set_upper_bound", "steps_width_lower_bound": {"steps", "bound",
-/// "from_reach", "seconds"} or null, "bounds_timed_out", "seconds", ...}], "seconds",
+/// "from_reach", "seconds"} or null, "steps_radius_lower_bound": the same, "bounds_timed_out", "seconds", ...}], "seconds",
 /// "timed_out", "assumptions"}
 nlohmann::json to_json(const LimitsReport& report);
 

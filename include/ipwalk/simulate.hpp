@@ -77,6 +77,19 @@ struct SimulateOptions {
   /// covers the runs done (and says it timed out).
   double time_limit = 0.0;
   ProgressReport progress{};  ///< told the share of runs done (empty: none)
+  /// Also measure the speed walked at (SteadySpeed) over the steps from
+  /// this one on, when the runs are longer; nullopt: not.
+  std::optional<int> steady_from = 100;
+};
+
+/// The speed a controller walks at: the distribution of the true mid-stance
+/// speed over the steps from `from_step` on, in the paper's Monte Carlo
+/// (the same runs and random numbers as simulate(), on its scalar path).
+struct SteadySpeed {
+  long long samples = 0;   ///< steps tallied (runs that fall stop adding)
+  double mean = 0.0;       ///< rad/s
+  double p05 = 0.0, p95 = 0.0;  ///< 5 % and 95 % quantiles, rad/s (to speed_max / 4096)
+  int runs = 0, steps = 0, from_step = 0, falls = 0;
 };
 
 struct SimulationReport {
@@ -88,6 +101,7 @@ struct SimulationReport {
   double seconds = 0.0;
   double steps_per_second = 0.0;
   bool timed_out = false;  ///< the time limit left runs undone: `runs` counts those done
+  std::optional<SteadySpeed> steady;  ///< with options.steady_from, all runs done
 };
 
 /// The paper's protocol: start speed uniform over [0, speed_max], dl drawn
@@ -97,7 +111,14 @@ struct SimulationReport {
 SimulationReport simulate(const Config& config, const ControllerTable& table, const SimulateOptions& options);
 
 /// {"runs", "steps", "falls", "falls_by_mode": {mode: count}, "final_speed": [lo, hi] or null, "seconds",
-/// "steps_per_second"}
+/// "steps_per_second", "steady_speed": to_json(steady) if any}
 nlohmann::json to_json(const SimulationReport& report);
+
+/// Throws InputError if from_step is not in [0, options.steps).
+SteadySpeed steady_speed(const Config& config, const ControllerTable& table, const SimulateOptions& options,
+                         int from_step);
+
+/// {"method": "Monte Carlo ...", "runs", "steps", "from_step", "samples", "mean", "p05", "p95", "falls"}
+nlohmann::json to_json(const SteadySpeed& s);
 
 }  // namespace ipwalk

@@ -17,6 +17,27 @@ namespace ipwalk {
 /// A closed interval [lo, hi] of speeds (rad/s).
 using Range = std::array<double, 2>;
 
+/// The size of a goal interval: its width b - a, or its radius about a
+/// target, max(target - a, b - target) (the farthest an edge lies from it).
+enum class GoalMeasure { width, radius };
+inline double measure_of(const Range& goal, double target, GoalMeasure measure) {
+  return measure == GoalMeasure::width ? goal[1] - goal[0] : std::max(target - goal[0], goal[1] - target);
+}
+
+/// The IEEE arithmetic a robot evaluates a table in: the exported C header's
+/// `double` (binary64) or `float` (binary32) version.
+enum class Arithmetic { binary64, binary32 };
+const char* to_string(Arithmetic a);
+
+/// A bound on how far the robot's interpolation a + (b - a) t, 0 <= t <= 1
+/// (t itself computed as (y - s0) / (s1 - s0)), lies from the real-valued
+/// one, for node values up to `largest` in magnitude: 16 unit roundoffs of
+/// 2 * largest, whatever the order of evaluation, FMA contraction or not,
+/// and an evaluation in wider precision (x87) (about 11 are needed: t's 3
+/// roundings times |b - a| <= 2 largest, the difference's, the product's and
+/// the sum's), plus underflow.
+double interpolation_rounding(double largest, Arithmetic arithmetic = Arithmetic::binary64);
+
 /// n evenly spaced values over [0, hi], the last exactly hi (table speeds,
 /// control grids).
 std::vector<double> evenly_spaced(double hi, int n);
@@ -43,6 +64,15 @@ class ControllerTable {
   /// Throws InputError (naming `source`) if a push-off lies outside
   /// [0, push_off_max] or a step angle outside [0, step_angle_max].
   void check_limits(const Limits& limits, const std::string& source = "table") const;
+
+  /// The table as a robot evaluating it in `float` holds it: every node
+  /// rounded to the nearest float, evaluated in binary32 (hull and
+  /// node_rounding bound that arithmetic). InputError if rounding makes two
+  /// speeds equal or a value overflow.
+  ControllerTable in_binary32() const;
+  Arithmetic arithmetic() const { return arithmetic_; }
+  /// interpolation_rounding for the nodes k0..k1 (inclusive), in the table's arithmetic.
+  double node_rounding(const std::vector<double>& values, std::size_t k0, std::size_t k1) const;
 
   std::size_t size() const { return speeds_.size(); }
   const std::vector<double>& speeds() const { return speeds_; }
@@ -92,8 +122,9 @@ class ControllerTable {
   }
 
   /// Interval extension of K over measured speeds [lo, hi]: the hull of the
-  /// end values and of every node inside, rounded outward (it contains the
-  /// real-valued interpolant and its double-precision evaluation).
+  /// end values and of every node inside, widened by interpolation_rounding
+  /// of the nodes it involves (it contains the real-valued interpolant and
+  /// its evaluation in the table's arithmetic).
   ControlHull hull(double lo, double hi) const;
 
   /// Enclosure of K's slopes dK/dw (per rad/s) over measured speeds [lo, hi]:
@@ -108,6 +139,7 @@ class ControllerTable {
   std::vector<double> push_off_;
   std::vector<double> step_angle_;
   std::vector<std::size_t> lines_;  ///< file line of each row (messages only)
+  Arithmetic arithmetic_ = Arithmetic::binary64;
   bool uniform_ = false;          ///< nodes evenly spaced (to within 1e-9 of the spacing)
   double inverse_spacing_ = 0.0;  ///< (size - 1) / (last speed - first speed)
 };

@@ -72,7 +72,10 @@ struct VerifyReport {
   /// True only if every cell is proved fall-free and the whole range is viable.
   bool certified = false;
   double target = 0.0;
+  /// The box D proved over (the speed error widened by the float input's
+  /// rounding for a binary32 table: with_input_rounding).
   Disturbance disturbance;
+  Arithmetic arithmetic = Arithmetic::binary64;  ///< the table's arithmetic the proof covers
   std::vector<CellResult> cells;
   std::vector<Range> viable_set;       ///< maximal intervals of viable cells
   std::optional<Range> goal_set;       ///< smallest invariant cell interval around the target
@@ -100,6 +103,14 @@ std::optional<Counterexample> find_counterexample(const Config& config, const Co
 /// fails in its mode and its applied values lie within D of the table.
 bool replay_fails(const Config& config, const ControllerTable& table, const Counterexample& c);
 
+/// The config the closed loop of `table` is proved under: `config`, and for
+/// a binary32 table (ControllerTable::in_binary32) the speed error dw
+/// widened by the rounding of the measured speed to float (2^-24 of
+/// speed_max + dw), since the float header's input is that float.
+Config with_input_rounding(const Config& config, const ControllerTable& table);
+
+/// The certificate of `table` (interpolated and clamped as the robot does, in
+/// the table's arithmetic: double, or float for a binary32 table) over D.
 VerifyReport verify(const Config& config, const ControllerTable& table, double target,
                     const VerifyOptions& options = {});
 
