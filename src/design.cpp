@@ -263,11 +263,11 @@ EngineResolution design_resolution(const Config& config) { return {config.engine
 
 EngineResolution fine_resolution(const Config& config) { return {4 * config.engine.measured_pieces, 0.01}; }
 
-WindowModel design_model(const Config& config, const EngineResolution& resolution) {
+WindowModel design_model(const Config& config, const EngineResolution& resolution, double safe_scale) {
   // Slack for what the engine cannot see: the blends between commands and
   // extremes of D away from its corners.
   const double slack = resolution.slack_share * config.disturbance.push_off + 5e-4;
-  return WindowModel(config, config.engine.step_angle_steps, DesignMargins{slack, slack});
+  return WindowModel(config, config.engine.step_angle_steps, DesignMargins{slack, slack, safe_scale});
 }
 
 FrontOptions design_front_options(const Config& config, const EngineResolution& resolution, const VerifyOptions& verify) {
@@ -322,6 +322,53 @@ DesignedController certify_goal(const Config& config, const WindowModel& model, 
   return c;
 }
 
+namespace {
+
+/// The goal set's size in `measure`, or +inf when there is none.
+double certified_size(const DesignedController& c, GoalMeasure measure) {
+  return c.certified() && c.certificate.goal_set ? measure_of(*c.certificate.goal_set, c.target, measure)
+                                                 : std::numeric_limits<double>::infinity();
+}
+
+/// design_target with the margin beyond D (DesignOptions::safe_scale):
+/// models[0] keeps none, models[i] keeps scales[i - 1] (descending). A fixed
+/// scale is kept if any controller keeps it; auto takes the first within the
+/// cost; else the design without margin, with a note.
+DesignedController design_with_margin(const Config& config, const std::vector<WindowModel>& models,
+                                      const std::vector<double>& scales, double target, const DesignOptions& options,
+                                      const VerifyOptions& verify_options) {
+  const auto with_scale = [&](std::size_t i) {
+    DesignedController c = design_target(config, models[i], target, options, verify_options);
+    c.safe_scale = i == 0 ? 1.0 : scales[i - 1];
+    return c;
+  };
+  if (scales.empty()) return with_scale(0);
+  if (options.safe_scale) {
+    DesignedController c = with_scale(1);
+    if (c.certified() || c.timed_out) return c;
+    DesignedController plain = with_scale(0);
+    plain.note = "no controller found fall-free under " + fixed(scales[0], 2) + " x D; designed without the margin" +
+                 (plain.note.empty() ? "" : "; " + plain.note);
+    return plain;
+  }
+  DesignedController plain = with_scale(0);
+  if (!plain.certified()) return plain;
+  const double budget = (1.0 + options.safe_scale_cost) * certified_size(plain, options.objective);
+  for (std::size_t i = 1; i < models.size(); ++i) {
+    DesignedController c = with_scale(i);
+    if (c.certified() && *c.certificate.max_steps_to_goal <= *plain.certificate.max_steps_to_goal &&
+        certified_size(c, options.objective) <= budget) {
+      c.seconds += plain.seconds;
+      return c;
+    }
+    plain.seconds += c.seconds;
+    if (past(verify_options)) break;
+  }
+  return plain;
+}
+
+}  // namespace
+
 std::vector<double> checked_targets(const Config& config, const std::vector<double>& targets, const std::string& command) {
   const std::vector<double> out = targets.empty() ? config.targets : targets;
   for (double t : out) {
@@ -356,7 +403,14 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
   VerifyOptions verify_options = options.verify;
   verify_options.deadline = std::min(verify_options.deadline, Deadline(options.time_limit, "design").when());
   if (verify_options.cells <= 0) verify_options.cells = config.verify_cells;
-  const WindowModel model = design_model(config, design_resolution(config));
+  // The engines: without margin first, then one per safe scale tried.
+  std::vector<double> scales = options.safe_scale ? std::vector<double>{*options.safe_scale} : options.safe_scales;
+  for (double s : scales) {
+    if (!(s >= 1.0 && s <= 100.0)) throw InputError("design: --safe-scale must lie in [1, 100], got " + fixed(s, 6));
+  }
+  std::erase(scales, 1.0);
+  std::vector<WindowModel> models = {design_model(config, design_resolution(config))};
+  for (double s : scales) models.push_back(design_model(config, design_resolution(config), s));
   DesignReport report;
   report.controllers.resize(targets.size());
   // One target per thread; each target's verification on one thread, so the
@@ -380,7 +434,7 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
     if (job < first_design) {
       asked_bounds[k] = steps_radius_lower_bound(config, targets[k], *options.max_steps, steps_options);
     } else if (job < first_design + n) {
-      report.controllers[k] = design_target(config, model, targets[k], options, verify_options);
+      report.controllers[k] = design_with_margin(config, models, scales, targets[k], options, verify_options);
     } else if (job < first_design + 2 * n) {
       width_bounds[k] = width_lower_bound(config, targets[k], *bound_options);
     } else {
@@ -397,13 +451,25 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
   }
   // The K-step bounds for each certified controller's own worst-case steps
   // where not proved above: the radius (by default) and the width (if asked).
-  detail::parallel_for(2 * n, options.threads, [&](std::size_t job) {
+  // And the largest scale of D each table is still proved fall-free at.
+  detail::parallel_for(3 * n, options.threads, [&](std::size_t job) {
     DesignedController& c = report.controllers[job % n];
     if (!c.certified()) return;
     const int steps = *c.certificate.max_steps_to_goal;
-    if (job < n && options.steps_radius_bound && !c.steps_radius_bound) {
-      c.steps_radius_bound = steps_radius_lower_bound(config, c.target, steps, steps_options);
-    } else if (job >= n && options.steps_bound) {
+    if (job < n) {
+      if (options.fall_free_scale_max > 1.0 || c.safe_scale > 1.0) {
+        c.fall_free_scale = fall_free_scale(config, *c.table, c.target, verify_options,
+                                            std::max(options.fall_free_scale_max, c.safe_scale), 7, c.safe_scale);
+        if (*c.fall_free_scale < c.safe_scale) {
+          c.note += std::string(c.note.empty() ? "" : "; ") + "designed for " + fixed(c.safe_scale, 2) +
+                    " x D but proved fall-free only up to " + fixed(*c.fall_free_scale, 2) + " x D";
+        }
+      }
+    } else if (job < 2 * n) {
+      if (options.steps_radius_bound && !c.steps_radius_bound) {
+        c.steps_radius_bound = steps_radius_lower_bound(config, c.target, steps, steps_options);
+      }
+    } else if (options.steps_bound) {
       c.steps_bound = steps_width_lower_bound(config, c.target, steps, bound_options.value_or(BoundOptions{}));
     }
   });
@@ -497,6 +563,8 @@ nlohmann::json summary_json(const DesignedController& c) {
                       {"steps_radius_ratio", ratio_json(radius, bound_of(c.steps_radius_bound))},
                       {"steady_speed", c.steady ? to_json(*c.steady) : nlohmann::json()},
                       {"float_header", float_json(c)},
+                      {"safe_scale", c.safe_scale},
+                      {"fall_free_scale", number(c.fall_free_scale)},
                       {"designed_goal", c.table ? nlohmann::json(c.designed_goal) : nlohmann::json()},
                       {"front", front_json(c)},
                       {"nodes", c.table ? nlohmann::json(c.table->size()) : nlohmann::json()},
@@ -540,6 +608,8 @@ nlohmann::json to_json(const DesignedController& c, const Config& config) {
                       {"unknown_fraction", r.unknown_fraction}};
   j["steady_speed"] = c.steady ? to_json(*c.steady) : nlohmann::json();
   j["float_header"] = float_json(c);
+  j["safe_scale"] = c.safe_scale;
+  j["fall_free_scale"] = c.fall_free_scale ? nlohmann::json(*c.fall_free_scale) : nlohmann::json();
   j["design"] = {{"max_steps_asked", c.max_steps ? nlohmann::json(*c.max_steps) : nlohmann::json()},
                  {"designed_goal", c.designed_goal},
                  {"designed_steps", c.designed_steps},

@@ -201,15 +201,6 @@ StepEnclosure enclose_natural(const Frame& f, const Interval& speed, const Inter
 
 }  // namespace
 
-Config scaled(const Config& config, double scale) {
-  Config c = config;
-  c.disturbance.leg_length *= scale;
-  c.disturbance.push_off *= scale;
-  c.disturbance.step_angle *= scale;
-  c.disturbance.speed *= scale;
-  return c;
-}
-
 StepEnclosure enclose_closed_loop(const Config& config, const ControllerTable& table, const Interval& speed,
                                   const DisturbanceBox& box) {
   const Frame f = frame_of(config, table, speed, box);

@@ -334,6 +334,28 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   return report;
 }
 
+double fall_free_scale(const Config& config, const ControllerTable& table, double target, const VerifyOptions& options,
+                       double scale_max, int halvings, double first) {
+  VerifyOptions quick = options;
+  quick.search = false;
+  if (quick.cells <= 0) quick.cells = config.verify_cells;
+  const auto holds = [&](double s) { return verify(scaled(config, s), table, target, quick).certified; };
+  first = std::clamp(first, 1.0, scale_max);
+  double proved = 1.0, open = scale_max;
+  if (holds(first)) {
+    proved = first;
+    if (proved < scale_max && holds(scale_max)) return scale_max;
+  } else {
+    if (first == 1.0 || !holds(1.0)) return 0.0;
+    open = first;
+  }
+  for (int i = 0; i < halvings; ++i) {
+    const double mid = 0.5 * (proved + open);
+    (holds(mid) ? proved : open) = mid;
+  }
+  return proved;
+}
+
 nlohmann::json to_json(const VerifyReport& r) {
   nlohmann::json cells = nlohmann::json::array();
   for (const CellResult& c : r.cells) {

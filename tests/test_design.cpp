@@ -123,6 +123,49 @@ TEST(Design, ReportsAProvedLowerBoundBelowTheCertifiedWidth) {
   EXPECT_FALSE(j["front"].empty());
 }
 
+// A safe scale S: the table is proved fall-free under S x D by an
+// independent verification and walks 0 falls in a Monte Carlo there, while
+// the table designed without the margin is refuted under S x D (the margin is
+// the design's doing); its goal set is still the one proved under D. Auto
+// keeps a scale of its ladder within its cost.
+TEST(Design, ASafeScaleIsProvedAndTheDesignWithoutOneLacksIt) {
+  const Config c = code_config();
+  const double target = c.targets[1], scale = 1.3;
+  DesignOptions fixed = no_bound(), none = no_bound(), automatic = no_bound();
+  fixed.safe_scale = scale;
+  none.safe_scale = 1.0;
+  for (DesignOptions* o : {&fixed, &none, &automatic}) o->steady_runs = 0;
+  const DesignedController safe = design(c, {target}, fixed).controllers[0];
+  const DesignedController plain = design(c, {target}, none).controllers[0];
+  ASSERT_TRUE(safe.certified()) << safe.note;
+  ASSERT_TRUE(plain.certified()) << plain.note;
+  EXPECT_EQ(safe.safe_scale, scale);
+  EXPECT_EQ(plain.safe_scale, 1.0);
+  ASSERT_TRUE(safe.fall_free_scale.has_value());
+  EXPECT_GE(*safe.fall_free_scale, scale);
+  const VerifyReport at_scale = verify(scaled(c, scale), *safe.table, target);
+  EXPECT_TRUE(at_scale.certified) << "not proved fall-free under " << scale << " x D";
+  EXPECT_FALSE(verify(scaled(c, scale), *plain.table, target).certified);
+  EXPECT_LT(*plain.fall_free_scale, scale);
+  const Range goal = *safe.certificate.goal_set;
+  EXPECT_LE(goal[0], target);
+  EXPECT_GE(goal[1], target);
+  SimulateOptions mc;
+  mc.runs = 400;
+  mc.steps = 500;
+  EXPECT_EQ(simulate(scaled(c, scale), *safe.table, mc).falls, 0);
+  EXPECT_GT(simulate(scaled(c, scale), *plain.table, mc).falls, 0);
+  const DesignedController chosen = design(c, {target}, automatic).controllers[0];
+  ASSERT_TRUE(chosen.certified()) << chosen.note;
+  const std::vector<double>& ladder = automatic.safe_scales;
+  EXPECT_TRUE(std::find(ladder.begin(), ladder.end(), chosen.safe_scale) != ladder.end()) << chosen.safe_scale;
+  EXPECT_LE(measure_of(*chosen.certificate.goal_set, target, GoalMeasure::radius),
+            (1.0 + automatic.safe_scale_cost) * measure_of(*plain.certificate.goal_set, target, GoalMeasure::radius) + 1e-12);
+  EXPECT_GE(*chosen.fall_free_scale, chosen.safe_scale);
+  fixed.safe_scale = 0.5;
+  EXPECT_THROW(design(c, {target}, fixed), InputError);
+}
+
 TEST(Design, ResultDoesNotDependOnThreadCount) {
   const Config c = code_config();
   DesignOptions one = no_bound(), two = no_bound();

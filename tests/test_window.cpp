@@ -113,13 +113,57 @@ TEST(WindowModel, PushOffRangeServesEveryCornerOfTheWindow) {
   EXPECT_TRUE(std::isinf(model.slack({5.0, 0.0}, target)));  // an angle box reaching 0 is not offered
 }
 
+// With a safe scale S, a command of the range also serves the window under
+// D and keeps every true speed the measurement can come from under S x D
+// (the window widened to S dw, in [0, speed_max]) fall-free and inside [0,
+// speed_max] at every corner of S x D's actuation box, stepped in double; and
+// the margin costs range: some angle's range narrows.
+TEST(WindowModel, ASafeScaleKeepsTheWidenedWindowFallFreeUnderTheScaledBox) {
+  const Config c = testing::paper_config();
+  const double scale = 1.4, smax = c.limits.speed_max;
+  const WindowModel plain(c, 64), guarded(c, 64, DesignMargins{0.0, 0.0, scale});
+  const Disturbance d = c.disturbance, big = scaled(c.disturbance, scale);
+  EXPECT_LT(guarded.angles(), plain.angles());  // angle boxes reaching 0 or 45 deg under S x D are not offered
+  int served = 0, narrowed = 0;
+  for (const double y : {0.05, 0.6, 1.2, 1.9, 2.5}) {
+    const double lo = std::max(0.0, y - d.speed), hi = std::min(smax, y + d.speed);
+    const std::array<SpeedTarget<double>, 1> target = {SpeedTarget<double>{lo, hi, 0.0, smax}};
+    for (int k = 0; k < guarded.angles(); ++k) {
+      const double phi = guarded.angle(k);
+      const PushOffRange r = guarded.push_off_range(k, target);
+      const Control<double> mid{0.5 * (r.lo + r.hi), phi};
+      const double plain_slack = plain.slack(mid, target);
+      if (r.empty()) continue;
+      ++served;
+      EXPECT_GE(plain_slack, 0.0) << y << " " << phi;
+      narrowed += plain_slack > r.slack() + 1e-9;
+      for (double f : {0.001, 0.5, 0.999}) {
+        const double p = r.lo + f * (r.hi - r.lo);
+        for (double w = std::max(0.0, y - big.speed); w <= std::min(smax, y + big.speed); w += big.speed / 8)
+          for (double sp : {-1.0, 1.0})
+            for (double sa : {-1.0, 1.0})
+              for (double sl : {-1.0, 1.0}) {
+                const Step<double> s = step(w, p + sp * big.push_off, phi + sa * big.step_angle,
+                                            c.walker.leg_length + sl * big.leg_length, c.walker);
+                ASSERT_FALSE(first_failure(s)) << "y " << y << " angle " << phi << " w " << w;
+                ASSERT_LE(s.speed_next, smax + 1e-9) << "y " << y << " angle " << phi << " w " << w;
+              }
+      }
+    }
+  }
+  EXPECT_GT(served, 20);
+  EXPECT_GT(narrowed, 0);
+  EXPECT_THROW(WindowModel(c, 64, DesignMargins{0.0, 0.0, 0.9}), std::invalid_argument);
+}
+
 // Four angles at once (the vector path where the CPU has AVX2) give
 // push_off_range's ranges bit for bit: random targets, contiguous or not,
 // served or not, a heel-strike margin, every block of the grid.
 TEST(WindowModel, FourAnglesAtOnceAreEachAnglesRangeToTheBit) {
   if (!detail::window_lanes_available()) GTEST_SKIP() << "no vector path on this machine: the scalar loop is used";
   const Config c = testing::paper_config();
-  const WindowModel model(c, 96, DesignMargins{0.05, 0.0});
+  for (const double safe_scale : {1.0, 1.3}) {
+  const WindowModel model(c, 96, DesignMargins{0.05, 0.0, safe_scale});
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   const double smax = c.limits.speed_max;
@@ -141,14 +185,17 @@ TEST(WindowModel, FourAnglesAtOnceAreEachAnglesRangeToTheBit) {
       for (int l = 0; l < 4; ++l) {
         const PushOffRange one = model.push_off_range(first + l, t);
         const PushOffRange& lane = four[static_cast<std::size_t>(l)];
-        ASSERT_EQ(std::bit_cast<std::uint64_t>(lane.lo), std::bit_cast<std::uint64_t>(one.lo)) << trial << " " << first + l;
-        ASSERT_EQ(std::bit_cast<std::uint64_t>(lane.hi), std::bit_cast<std::uint64_t>(one.hi)) << trial << " " << first + l;
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(lane.lo), std::bit_cast<std::uint64_t>(one.lo))
+            << safe_scale << " " << trial << " " << first + l;
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(lane.hi), std::bit_cast<std::uint64_t>(one.hi))
+            << safe_scale << " " << trial << " " << first + l;
         served += !one.empty();
         ++compared;
       }
     }
   }
-  EXPECT_GT(served, compared / 50);  // not only empty ranges
+  EXPECT_GT(served, compared / 50) << safe_scale;  // not only empty ranges
+  }
 }
 
 // The interval evaluation of the thresholds encloses the double one (the

@@ -164,8 +164,8 @@ std::optional<GoalBound> best_radius_bound(const DesignedController& c) {
 
 void print_design(const DesignReport& report, GoalMeasure measure, std::ostream& out) {
   out << "| controller | target (rad/s) | certified | goal set (rad/s) | radius | proved radius >= | within its steps >= | "
-         "ratio | width | steady speed, mean [5-95 %] | worst-case steps | nodes | seconds |\n"
-      << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+         "ratio | width | steady speed, mean [5-95 %] | safe scale | fall-free up to | worst-case steps | nodes | seconds |\n"
+      << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const DesignedController& c : report.controllers) {
     const VerifyReport& r = c.certificate;
     const bool goal = c.table && r.goal_set;
@@ -180,6 +180,8 @@ void print_design(const DesignReport& report, GoalMeasure measure, std::ostream&
         << (c.steps_radius_bound ? bound_text(c.steps_radius_bound->goal) : std::string("-")) << " | "
         << (goal ? ratio_text(radius, best_radius_bound(c)) : std::string("-")) << " | "
         << value(goal ? (*r.goal_set)[1] - (*r.goal_set)[0] : 0.0) << " | " << steady << " | "
+        << (c.table ? fixed(c.safe_scale, 2) : std::string("-")) << " | "
+        << (c.fall_free_scale ? fixed(*c.fall_free_scale, 2) + " x D" : std::string("-")) << " | "
         << (c.table ? steps_text(r.max_steps_to_goal) : std::string("-")) << " | "
         << (c.table ? std::to_string(c.table->size()) : std::string("-")) << " | " << fixed(c.seconds, 3) << " |\n";
   }
@@ -262,8 +264,9 @@ struct Args {
   std::optional<double> target;
   std::optional<int> cells, points;
   std::vector<double> targets;
-  std::string max_steps = "3", target_range, objective = "radius";
+  std::string max_steps = "3", target_range, objective = "radius", safe_scale = "auto";
   int limit_steps = 0;  ///< limits --steps
+  bool verify_float = false;  ///< verify --float
   VerifyOptions verify;
   SimulateOptions simulate;
   DesignOptions design;
@@ -364,6 +367,14 @@ std::optional<double> target_of(const Args& a, const std::string& table_path) {
   throw InputError(a.table_path + ": --target is required (the table does not carry a target)");
 }
 
+/// A whole number or a finite number from an option's text, else InputError naming the option.
+double number_option(const std::string& option, const std::string& text, bool integer) {
+  const std::optional<double> x = parse_finite(text);
+  if (!x || (integer && *x != std::floor(*x)))
+    throw InputError(option + " must be " + (integer ? "an integer" : "a finite number") + ", got '" + text + "'");
+  return *x;
+}
+
 int run_verify_family(const Config& config, const Args& a, const nlohmann::json& j);
 
 int run_verify(const Config& config, Args a) {
@@ -373,13 +384,20 @@ int run_verify(const Config& config, Args a) {
   if (!a.target) a.target = target_of(a, a.table_path);
   if (!a.target) require_target(config, a);
   a.verify.cells = a.cells.value_or(config.verify_cells);
-  const VerifyReport report = verify(config, load_table(config, a), *a.target, a.verify);
+  const double scale = number_option("--scale", a.scale, false);
+  if (!(scale > 0.0 && scale <= 100.0)) throw InputError("verify: --scale must lie in (0, 100], got " + a.scale);
+  const ControllerTable table = load_table(config, a);
+  const VerifyReport report =
+      verify(scaled(config, scale), a.verify_float ? table.in_binary32() : table, *a.target, a.verify);
   progress_done(a);
+  if (scale != 1.0) std::cout << "under " << a.scale << " x D\n";
+  if (a.verify_float) std::cout << "as a float robot evaluates it (nodes rounded to float, interpolation in float)\n";
   print_verify(a.table_path, report, std::cout);
   if (!a.json_path.empty()) {
-    write_json(a.json_path, exported("ipwalk-verify", config, a.config_path,
+    write_json(a.json_path, exported("ipwalk-verify", scaled(config, scale), a.config_path,
                                      {{"table", a.table_path}, {"cells", a.verify.cells}, {"seed", a.verify.seed},
-                                      {"search", a.verify.search}, {"samples", a.verify.samples}},
+                                      {"search", a.verify.search}, {"samples", a.verify.samples}, {"scale", scale},
+                                      {"float", a.verify_float}},
                                      to_json(report)));
   }
   return report.certified ? 0 : 1;
@@ -406,14 +424,6 @@ int run_simulate(const Config& config, const Args& a) {
                                      to_json(report)));
   }
   return report.falls > 0 || report.timed_out ? 1 : 0;  // "no": a fall was seen (or unknown: not all runs done)
-}
-
-/// A whole number or a finite number from an option's text, else InputError naming the option.
-double number_option(const std::string& option, const std::string& text, bool integer) {
-  const std::optional<double> x = parse_finite(text);
-  if (!x || (integer && *x != std::floor(*x)))
-    throw InputError(option + " must be " + (integer ? "an integer" : "a finite number") + ", got '" + text + "'");
-  return *x;
 }
 
 std::string bound_text(double x, bool probability) {
@@ -583,6 +593,7 @@ void write_headers(const DesignedController& c, const Config& config, const Args
 nlohmann::json design_settings(const Args& a) {
   return {{"max_steps", a.max_steps},
           {"objective", a.objective},
+          {"safe_scale", a.safe_scale},
           {"max_nodes", a.design.max_nodes ? nlohmann::json(*a.design.max_nodes) : nlohmann::json("config")},
           {"excesses", a.design.excesses},
           {"attempts", a.design.attempts},
@@ -638,6 +649,12 @@ nlohmann::json mat_stability(const std::string& method, const std::vector<std::o
 int run_design(const Config& config, Args a) {
   a.design.max_steps = parse_max_steps(a.max_steps);
   a.design.objective = a.objective == "width" ? GoalMeasure::width : GoalMeasure::radius;
+  if (a.safe_scale != "auto") {
+    a.design.safe_scale = number_option("design --safe-scale", a.safe_scale, false);
+    if (!(*a.design.safe_scale >= 1.0 && *a.design.safe_scale <= 100.0)) {
+      throw InputError("design: --safe-scale must be 'auto' or lie in [1, 100], got " + a.safe_scale);
+    }
+  }
   prepare_out_dir(a.out_dir);
   const bool terminal = isatty(STDERR_FILENO) != 0;
   const DesignReport report = design(config, a.targets, a.design, [&](const std::string& message) {
@@ -652,7 +669,7 @@ int run_design(const Config& config, Args a) {
     j["config_file"] = a.config_path;
     j["settings"] = design_settings(a);
     j["reproduce"] = "ipwalk design " + a.config_path + " --target " + exact(c.target) + " --max-steps " + a.max_steps +
-                     " --objective " + a.objective +
+                     " --objective " + a.objective + " --safe-scale " + a.safe_scale +
                      (a.design.max_nodes ? " --max-nodes " + std::to_string(*a.design.max_nodes) : std::string());
     write_json(stem + ".json", j);
     write_headers(c, config, a, stem);
@@ -947,6 +964,9 @@ void add_table_commands(CLI::App& app, const OptionKit& k, Commands& c) {
   c.verify->add_option("--seed", k.a.verify.seed, "seed of the counterexample search")->check(k.seed);
   c.verify->add_option("--threads", k.a.verify.threads, "threads (0 = all cores)")->check(k.threads);
   c.verify->add_option("--json", k.a.json_path, "write the report as JSON");
+  c.verify->add_option("--scale", k.a.scale, "prove it under this many times D (default 1)");
+  c.verify->add_flag("--float", k.a.verify_float,
+                     "prove the table as the float header evaluates it (nodes rounded to float, float arithmetic)");
   k.time_limit(c.verify, k.a.verify.time_limit, ", leaving the cells not yet analysed unknown");
 
   c.simulate = app.add_subcommand("simulate", "The paper's Monte Carlo test of a controller table");
@@ -980,6 +1000,10 @@ void add_design_commands(CLI::App& app, const OptionKit& k, Commands& c) {
                        "what 'smallest goal set' means: radius (the largest distance from the target to its edges; "
                        "ties by width) or width (default radius)")
       ->check(CLI::IsMember({"radius", "width"}));
+  c.design->add_option("--safe-scale", k.a.safe_scale,
+                       "a margin beyond D: also keep every speed fall-free under this many times D, proved by the "
+                       "verifier; goal set and steps stay those proved under D. 1 = none; auto (default): per target "
+                       "the largest of 1.5, 1.3, 1.2, 1.1 costing at most 10 % in radius");
   c.design->add_option("--max-nodes", k.a.design.max_nodes, "most table nodes (default: the config's engine.max_nodes)")
       ->check(CLI::Range(4, 100000));
   c.design->add_flag("--steps-bound", k.a.design.steps_bound,

@@ -51,6 +51,21 @@ struct DesignOptions {
   /// Also certify each certified table as a `float` robot evaluates it
   /// (ControllerTable::in_binary32: DesignedController::float_certificate).
   bool float_table = true;
+  /// A margin beyond D: every command is chosen to keep [0, speed_max]
+  /// invariant under S x D as well (DesignMargins::safe_scale), and the
+  /// table is proved fall-free there; its goal set and worst-case steps are
+  /// those proved under D. A number is that S (1: no margin); nullopt (the
+  /// default, `--safe-scale auto`) takes per target the largest S of
+  /// `safe_scales` whose certified goal set costs at most `safe_scale_cost`
+  /// (relative, in `objective`) over the design without margin, in no more
+  /// worst-case steps. Where no controller keeps a margin, the target is
+  /// designed without it (DesignedController::note says so).
+  std::optional<double> safe_scale;
+  std::vector<double> safe_scales = {1.5, 1.3, 1.2, 1.1};
+  double safe_scale_cost = 0.10;
+  /// Also find, per certified controller, the largest scale of D at which its
+  /// table is still proved fall-free (fall_free_scale, up to this; 0: not).
+  double fall_free_scale_max = 4.0;
   int threads = 0;    ///< 0 = all cores; the result does not depend on it
   VerifyOptions verify;  ///< cells default to config.verify_cells
   /// Seconds in all (0: none). Past it no certificate is finished: the
@@ -95,6 +110,13 @@ struct DesignedController {
   /// certificate in binary32 (the float header's).
   std::optional<ControllerTable> float_table;
   std::optional<VerifyReport> float_certificate;
+  /// The safe scale the table was designed for (DesignOptions::safe_scale
+  /// or the one auto chose; 1 where none could be kept).
+  double safe_scale = 1.0;
+  /// Proved fall-free and viable under this many times D (fall_free_scale,
+  /// at least safe_scale when that is proved); none if not asked or not
+  /// certified.
+  std::optional<double> fall_free_scale;
   int attempts = 0;                      ///< tables built before this one was kept
   std::string note;                      ///< why it is not certified, or falls short of what was asked
   bool timed_out = false;                ///< the time limit stopped the design or its certificate: unknown
@@ -125,8 +147,9 @@ EngineResolution design_resolution(const Config& config);
 /// Four times finer, a third of the slack (`ipwalk limits`).
 EngineResolution fine_resolution(const Config& config);
 
-/// The design engine for a config at a resolution (its margins and grid).
-WindowModel design_model(const Config& config, const EngineResolution& resolution);
+/// The design engine for a config at a resolution (its margins and grid),
+/// keeping [0, speed_max] invariant under safe_scale x D too.
+WindowModel design_model(const Config& config, const EngineResolution& resolution, double safe_scale = 1.0);
 FrontOptions design_front_options(const Config& config, const EngineResolution& resolution, const VerifyOptions& verify);
 
 /// The table the design engine builds for one goal interval, and its

@@ -173,7 +173,4 @@ struct DisturbanceBox {
 StepEnclosure enclose_closed_loop(const Config& config, const ControllerTable& table, const Interval& speed,
                                   const DisturbanceBox& box);
 
-/// The config with every half-width of D multiplied by `scale`.
-Config scaled(const Config& config, double scale);
-
 }  // namespace ipwalk

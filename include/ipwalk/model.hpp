@@ -64,6 +64,17 @@ struct Config {
   EngineSettings engine;
 };
 
+/// Every half-width of D multiplied by `scale`.
+inline Disturbance scaled(const Disturbance& d, double scale) {
+  return {d.leg_length * scale, d.push_off * scale, d.step_angle * scale, d.speed * scale};
+}
+/// The config with every half-width of D multiplied by `scale`.
+inline Config scaled(const Config& config, double scale) {
+  Config c = config;
+  c.disturbance = scaled(config.disturbance, scale);
+  return c;
+}
+
 /// Push-off and step angle commanded by a controller.
 template <typename T>
 struct Control {

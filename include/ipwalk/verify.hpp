@@ -114,6 +114,17 @@ Config with_input_rounding(const Config& config, const ControllerTable& table);
 VerifyReport verify(const Config& config, const ControllerTable& table, double target,
                     const VerifyOptions& options = {});
 
+/// A margin beyond D: the largest scale S in [1, scale_max] found by
+/// bisection (`halvings` of the bracket) at which `table` is still proved
+/// fall-free and viable over all of [0, speed_max] under S x D
+/// (VerifyReport::certified of scaled(config, S); its goal set aside). The
+/// scale `first` is tried first (the design's safe scale: when it holds, the
+/// answer is at least it). The table is proved so at the scale returned; 0 if
+/// not even at S = 1.
+double fall_free_scale(const Config& config, const ControllerTable& table, double target,
+                       const VerifyOptions& options = {}, double scale_max = 4.0, int halvings = 7,
+                       double first = 1.0);
+
 nlohmann::json to_json(const VerifyReport& report);
 
 }  // namespace ipwalk

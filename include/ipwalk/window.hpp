@@ -135,6 +135,13 @@ PushOffWindow<T> push_off_window(std::span<const SpeedTarget<T>> targets, const 
 struct DesignMargins {
   double heel_strike = 0.0;  ///< kg m/s kept from eq. 5's limit
   double push_off = 0.0;     ///< kg m/s of slack a chosen push-off keeps on each side
+  /// A margin beyond D (`design --safe-scale`): with a scale S > 1 every
+  /// command must also keep each true speed its measurement can come from
+  /// under S x D (the window [y - S dw, y + S dw] in [0, speed_max]) fall-free
+  /// and inside [0, speed_max] under S x D's actuation errors, so that [0,
+  /// speed_max] stays invariant under S x D. Angles whose S x D box reaches 0
+  /// or 45 deg are not offered.
+  double safe_scale = 1.0;
 };
 
 /// A commanded push-off interval (empty when lo > hi).
@@ -170,21 +177,34 @@ class WindowModel {
   double slack(const Control<double>& control, std::span<const SpeedTarget<double>> targets) const;
 
  private:
+  using Corners = std::array<StepGeometry<double>, 4>;
   struct Angle {
     double angle;
-    std::array<StepGeometry<double>, 4> corners;
+    Corners corners;  ///< of the (dphi, dl) box of D
+    Corners guard;    ///< of S x D's (the same when margins.safe_scale is 1)
   };
-  double slack_at(const std::array<StepGeometry<double>, 4>& corners, double push_off,
+  /// For the vector path: each corner's geometry at every angle, one column
+  /// per StepGeometry field (in its order).
+  using Columns = std::array<std::array<std::vector<double>, 7>, 4>;
+
+  /// The commanded push-offs at the corners that serve the targets with
+  /// `push_error` on the push-off (within [0, push_off_max]).
+  PushOffRange range_at(const Corners& corners, double push_error, std::span<const SpeedTarget<double>> targets) const;
+  /// The safe-scale guard's single target for what `targets` cover (the D
+  /// window of one measurement), and its push-off range at grid angle k.
+  SpeedTarget<double> guard_target(std::span<const SpeedTarget<double>> targets) const;
+  PushOffRange guard_range(int k, std::span<const SpeedTarget<double>> targets) const;
+  double slack_at(const Corners& corners, double push_off, double push_error,
                   std::span<const SpeedTarget<double>> targets) const;
-  std::array<StepGeometry<double>, 4> corners_at(double step_angle) const;
+  Corners corners_at(const Disturbance& disturbance, double step_angle) const;
   bool usable(double step_angle) const;
+  bool guarded() const { return margins_.safe_scale != 1.0; }
 
   Config config_;
   DesignMargins margins_;
+  Disturbance guard_disturbance_;  ///< S x D
   std::vector<Angle> angles_;
-  /// For the vector path: each corner's geometry at every angle, one column
-  /// per StepGeometry field (in its order).
-  std::array<std::array<std::vector<double>, 7>, 4> columns_;
+  Columns columns_, guard_columns_;
   bool lanes_ = false;  ///< the vector path is built and the CPU runs it
 };
 
