@@ -4,14 +4,20 @@
 # goal sets entered within 3 worst-case steps), certify them, verify each
 # exported table again, run the paper's Monte Carlo test on it, and bracket
 # how narrow any goal set can be (ipwalk limits); then a family of 16
-# controllers over 0.3-2.2 rad/s with its proved switching matrix, re-proved.
+# controllers with its proved switching matrix, re-proved: over the same
+# fractions of the config's speed_max as 0.3-2.2 rad/s are of the paper's
+# (0.117-0.860 speed_max; 0.3-2.2 rad/s for grids/ranger-paper.yaml).
+# IPWALK_SKIP_SETUP=1: no package check (tools/setup.sh); IPWALK_SKIP_BUILD=1:
+# use build/ as it is (no configure, no build).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 config="${1:-grids/ranger-paper.yaml}"
 out="${2:-results}"
 bash tools/setup.sh
-cmake --preset default > /dev/null
-cmake --build --preset default
+if [ "${IPWALK_SKIP_BUILD:-0}" != 1 ]; then
+  cmake --preset default > /dev/null
+  cmake --build --preset default
+fi
 echo
 echo "== ipwalk design $config --out $out"
 # The tables this design writes: those newer than this mark (the folder may
@@ -55,9 +61,15 @@ fi
 echo
 echo "== ipwalk limits $config --json $out/limits.json"
 ./build/ipwalk limits "$config" --json "$out/limits.json"
+# The family's targets from the config's speed_max (as validated, in the limits report).
+targets="$(python3 -c '
+import json, sys
+speed_max = json.load(open(sys.argv[1]))["config"]["limits"]["speed_max"]
+paper = 2.5573423705088847  # grids/ranger-paper.yaml: the family over 0.3-2.2 rad/s
+print("%.6g:%.6g:16" % (0.3 / paper * speed_max, 2.2 / paper * speed_max))' "$out/limits.json")"
 echo
-echo "== ipwalk family $config --targets 0.3:2.2:16 --out $out/family"
-./build/ipwalk family "$config" --targets 0.3:2.2:16 --out "$out/family"
+echo "== ipwalk family $config --targets $targets --out $out/family"
+./build/ipwalk family "$config" --targets "$targets" --out "$out/family"
 echo
 echo "== ipwalk verify $config $out/family/family.json   (re-proves every member and every switching entry)"
 ./build/ipwalk verify "$config" "$out/family/family.json"
