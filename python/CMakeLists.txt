@@ -51,12 +51,29 @@ install(FILES ${IPWALK_PY_SOURCES} DESTINATION ${IPWALK_INSTALL_PYTHONDIR}/ipwal
 # default build only.
 string(FIND "${CMAKE_CXX_FLAGS}" "-fsanitize" IPWALK_SANITIZED)
 if(IPWALK_BUILD_TESTS AND IPWALK_SANITIZED EQUAL -1)
-  foreach(name binding plot cli_plot)
+  # `pip install .` into a fresh venv (reusing this build), then the Python tests against
+  # the installed package; `ipwalk plot` (the CLI) runs the build tree's package.
+  set(IPWALK_VENV ${CMAKE_BINARY_DIR}/python-venv)
+  add_test(NAME python_install
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/python/pip_install.sh ${Python3_EXECUTABLE} ${CMAKE_BINARY_DIR}
+                   ${PROJECT_SOURCE_DIR} ${IPWALK_VENV})
+  set_tests_properties(python_install PROPERTIES FIXTURES_SETUP python_venv LABELS python TIMEOUT 600)
+  set(IPWALK_PY_ENV "MPLBACKEND=Agg;PYTHONDONTWRITEBYTECODE=1;IPWALK_CLI=$<TARGET_FILE:ipwalk>;IPWALK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  foreach(name binding plot api figures cli_usage docs)
+    # Not run from here: `python -m` puts the working folder, build/python (the build tree's
+    # package), first on sys.path.
     add_test(NAME python_${name}
-             COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider
-                     ${PROJECT_SOURCE_DIR}/tests/python/test_${name}.py)
-    set_tests_properties(python_${name} PROPERTIES
-      ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;MPLBACKEND=Agg;PYTHONDONTWRITEBYTECODE=1;IPWALK_CLI=$<TARGET_FILE:ipwalk>;IPWALK_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
-      LABELS python)
+             COMMAND ${IPWALK_VENV}/bin/python -m pytest -q -p no:cacheprovider
+                     ${PROJECT_SOURCE_DIR}/tests/python/test_${name}.py
+             WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/tests/python)
+    set_tests_properties(python_${name} PROPERTIES FIXTURES_REQUIRED python_venv LABELS python
+      ENVIRONMENT "${IPWALK_PY_ENV};IPWALK_EXPECT_INSTALLED=${IPWALK_VENV}")
   endforeach()
+  # tools/run.sh on a robot of one's own (speed_max 2.0: the family's targets from the config).
+  add_test(NAME run_sh_my_robot COMMAND bash ${PROJECT_SOURCE_DIR}/tests/run_sh_my_robot.sh ${PROJECT_SOURCE_DIR})
+  set_tests_properties(run_sh_my_robot PROPERTIES TIMEOUT 600 PASS_REGULAR_EXPRESSION "run.sh my-robot.yaml: passed")
+  add_test(NAME python_cli_plot
+           COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/python/test_cli_plot.py)
+  set_tests_properties(python_cli_plot PROPERTIES LABELS python
+    ENVIRONMENT "${IPWALK_PY_ENV};PYTHONPATH=${CMAKE_BINARY_DIR}/python")
 endif()

@@ -15,6 +15,7 @@
 
 #include "ipwalk/compare.hpp"
 #include "ipwalk/design.hpp"
+#include "ipwalk/family.hpp"
 #include "ipwalk/io.hpp"
 #include "ipwalk/limits.hpp"
 #include "ipwalk/markov.hpp"
@@ -22,6 +23,7 @@
 #include "ipwalk/nlp.hpp"
 #include "ipwalk/simulate.hpp"
 #include "ipwalk/verify.hpp"
+#include "ipwalk/version.hpp"
 
 namespace py = pybind11;
 using namespace ipwalk;
@@ -66,7 +68,8 @@ nlohmann::json from_python(const py::handle& object, const std::string& what) {
   try {
     return nlohmann::json::parse(py::module_::import("json").attr("dumps")(object).cast<std::string>());
   } catch (const py::error_already_set& e) {
-    throw InputError(what + ": not representable as JSON (" + std::string(e.what()) + ")");
+    // The exception's own message, one line (what() appends the traceback).
+    throw InputError(what + ": not representable as JSON (" + py::str(e.value()).cast<std::string>() + ")");
   }
 }
 
@@ -117,7 +120,11 @@ void bind_config(py::module_& m) {
       .def_property_readonly("push_off_max", [](const PyConfig& c) { return c.config.limits.push_off_max; }, "kg m/s")
       .def_property_readonly("step_angle_max", [](const PyConfig& c) { return c.config.limits.step_angle_max; }, "rad")
       .def("to_dict", [](const PyConfig& c) { return to_python(to_json(c.config)); },
-           "The config as in an exported table's \"config\" field (disturbance keys l, p, phi, omega).")
+           "The config as a dict with the parameter file's keys (name, walker, limits, disturbance with leg_length, "
+           "push_off, step_angle, speed, targets, table_points, verify, engine), as in an exported table's "
+           "\"config\" field; config_from_dict reads it back.")
+      .def_property_readonly("disturbance", [](const PyConfig& c) { return to_python(to_json(c.config.disturbance)); },
+                             "the half-widths of D: leg_length (m), push_off (kg m/s), step_angle (rad), speed (rad/s)")
       .def("__repr__", [](const PyConfig& c) { return "<ipwalk.Config " + c.config.name + " from " + c.source + ">"; });
   m.def("load_config", [](const std::string& path) { return PyConfig{load_config(path), path}; }, py::arg("path"),
         "Reads and validates a YAML parameter file (raises InputError naming the file, key and value).");
@@ -288,6 +295,22 @@ void bind_design(py::module_& m) {
       "markov's summary against the scale of D per (label, table), and the largest certified scale per target; "
       "the dict of `ipwalk robustness --json`.");
   m.def(
+      "family",
+      [](const PyConfig& c, const std::vector<double>& targets, const std::string& range, std::optional<int> max_steps,
+         int threads) {
+        FamilyOptions o;
+        o.design.max_steps = max_steps;
+        o.design.threads = threads;
+        const std::vector<double> list = range.empty() ? targets : parse_target_range(range, c.config);
+        return released([&] {
+          nlohmann::json j = to_json(design_family(c.config, list, o));
+          j["config_file"] = c.source;
+          return j;
+        });
+      },
+      py::arg("config"), py::arg("targets"), py::arg("range"), py::arg("max_steps") = 3, py::arg("threads") = 0,
+      "`ipwalk family`: the dict of family.json (targets: a list, or range 'LO:HI:N' when not empty).");
+  m.def(
       "nlp",
       [](const PyConfig& c, std::optional<int> points, int processes) {
         NlpOptions o;
@@ -322,6 +345,7 @@ void bind_design(py::module_& m) {
 
 PYBIND11_MODULE(_ipwalk, m) {
   m.doc() = "ipwalk: certified robust speed controllers for inverted-pendulum walking (C++ core)";
+  m.attr("__version__") = std::string(ipwalk::version);
   py::register_exception<InputError>(m, "InputError", PyExc_ValueError);
   py::list modes;
   for (FailureMode f : kFailureModes) modes.append(std::string(to_string(f)));

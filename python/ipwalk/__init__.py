@@ -1,11 +1,15 @@
 """ipwalk: certified robust speed controllers for inverted-pendulum walking.
 
 A thin Python layer over the C++ library (module ``ipwalk._ipwalk``). Every
-report is the same data as the CLI's JSON, as dicts and lists. Tables may be
-given as a file path (``.csv``, ``.json``, ``.mat``), a :class:`Table`, or a
-dict with ``omega``, ``p``, ``phi``. SI units: rad/s, kg m/s, rad, m.
+report is the same data as the CLI's JSON, as dicts and lists. A table may be
+given as a file path (``.csv``, ``.json``, ``.mat``), a :class:`Table`, a dict
+with ``omega``, ``p``, ``phi`` (lists or numpy arrays), a dict that holds one
+under ``"table"`` (what :func:`design` exports, with its ``"target"``), or an
+array / list of rows ``(omega, p, phi)`` as in a CSV file. Configs may be a
+YAML path, a :class:`Config` or a dict. Bad input raises :class:`InputError`
+with the CLI's one-line message. SI units: rad/s, kg m/s, rad, m.
 
-From the build folder::
+Installed with ``pip install .`` (see docs/python.md), or from the build folder::
 
     PYTHONPATH=build/python python3 -c "import ipwalk; print(ipwalk.load_config('grids/ranger-paper.yaml'))"
 """
@@ -14,13 +18,55 @@ import os as _os
 
 import numpy as _np
 
-from ._ipwalk import (FAILURE_MODES, Config, InputError, Table, config_from_dict, load_config, read_table,
-                      table_from_dict, table_to_c_header, table_to_csv)
+from ._ipwalk import (FAILURE_MODES, Config, InputError, Table, __version__, load_config, read_table,
+                      table_to_c_header, table_to_csv)
 from . import _ipwalk
 
-__all__ = ["FAILURE_MODES", "Config", "InputError", "Table", "config_from_dict", "load_config", "read_table",
-           "table_from_dict", "write_table", "step", "closed_loop_step", "verify", "simulate", "paper_check",
-           "design", "limits", "nlp", "compare", "as_table", "table_target"]
+__all__ = ["__version__", "FAILURE_MODES", "Config", "InputError", "Table", "config_from_dict", "load_config",
+           "read_table", "table_from_dict", "write_table", "step", "closed_loop_step", "verify", "simulate",
+           "paper_check", "design", "limits", "family", "markov", "robustness", "nlp", "compare", "as_table",
+           "table_target"]
+
+
+def _plain(value):
+    """`value` with numpy arrays and scalars as lists and Python numbers (what JSON can hold)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, _np.ndarray):
+        return value.tolist()
+    if isinstance(value, _np.generic):
+        return value.item()
+    return value
+
+
+def config_from_dict(values, source="<dict>"):
+    """A Config from a dict with the keys of the YAML file (name, walker, limits, disturbance,
+    targets, ...; docs/config.md); numpy numbers and arrays are accepted."""
+    if not isinstance(values, dict):
+        raise InputError(f"{source}: a config must be a dict, got {type(values).__name__}")
+    return _ipwalk.config_from_dict(_plain(values), source)
+
+
+def table_from_dict(values, source="<dict>"):
+    """A Table from {"omega", "p", "phi"} (lists or numpy arrays), or a dict holding one
+    under "table" (an exported design, as design() returns it)."""
+    if not isinstance(values, dict):
+        raise InputError(f"{source}: a table must be a dict, got {type(values).__name__}")
+    return _ipwalk.table_from_dict(_plain(values), source)
+
+
+def _table_from_rows(rows, source="<array>"):
+    """A Table from rows (omega, p, phi), as a CSV file holds them (shape (n, 3))."""
+    try:
+        array = _np.asarray(rows, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{source}: a table must be rows of three numbers (omega, p, phi): {e}") from None
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise InputError(f"{source}: a table array must have shape (n, 3), rows (omega, p, phi); got shape "
+                         f"{array.shape}")
+    return Table(array[:, 0], array[:, 1], array[:, 2])
 
 
 def _config(config):
@@ -34,9 +80,18 @@ def _config(config):
     raise InputError(f"config: expected a Config, a YAML file name or a dict, got {type(config).__name__}")
 
 
-def table_target(path):
-    """The target speed (rad/s) a design's exported .json table carries, or None."""
-    path = _os.fspath(path)
+def _number(value):
+    return float(value) if isinstance(value, (int, float, _np.number)) and not isinstance(value, bool) else None
+
+
+def table_target(table):
+    """The target speed (rad/s) a table carries, or None: the "target" of a design's exported
+    .json file, or of the dict design() returns in its "exports"."""
+    if isinstance(table, dict):
+        return _number(table.get("target"))
+    if not isinstance(table, (str, _os.PathLike)):
+        return None
+    path = _os.fspath(table)
     if not path.endswith(".json"):
         return None
     try:
@@ -44,12 +99,12 @@ def table_target(path):
             value = _json.load(f)
     except (OSError, ValueError):
         return None  # read_table gives the error naming the file
-    target = value.get("target") if isinstance(value, dict) else None
-    return float(target) if isinstance(target, (int, float)) and not isinstance(target, bool) else None
+    return _number(value.get("target")) if isinstance(value, dict) else None
 
 
 def as_table(table, config=None, target=None):
-    """A Table from a Table, a dict or a file (checked against the config's limits, as the CLI does)."""
+    """A Table from a Table, a dict, an (n, 3) array or list of rows, or a file (checked
+    against the config's limits, as the CLI does)."""
     if isinstance(table, Table):
         result, source = table, "table"
     elif isinstance(table, dict):
@@ -57,15 +112,18 @@ def as_table(table, config=None, target=None):
     elif isinstance(table, (str, _os.PathLike)):
         source = _os.fspath(table)
         result = read_table(source, target)
+    elif isinstance(table, (list, tuple, _np.ndarray)):
+        result, source = _table_from_rows(table), "<array>"
     else:
-        raise InputError(f"table: expected a Table, a file name or a dict, got {type(table).__name__}")
+        raise InputError(f"table: expected a Table, a file name, a dict or an (n, 3) array, got "
+                         f"{type(table).__name__}")
     if config is not None:
         result.check_limits(_config(config), source)
     return result
 
 
 def _resolve_target(table, target):
-    if target is None and isinstance(table, (str, _os.PathLike)):
+    if target is None:
         target = table_target(table)
     if target is None:
         name = _os.fspath(table) if isinstance(table, (str, _os.PathLike)) else "table"
@@ -94,7 +152,7 @@ def write_table(table, path, target=None, comment=""):
 
 
 def step(config, omega, p, phi, l=None):
-    """The step map of MODEL.md §1, vectorised (numpy broadcasting).
+    """The step map of docs/model.md ("One step", eqs. 1-6), vectorised (numpy broadcasting).
 
     omega: true mid-stance speed (rad/s); p: applied push-off (kg m/s); phi:
     applied step angle (rad); l: true leg length (m, default the config's).
@@ -141,7 +199,9 @@ def verify(config, table, target=None, cells=None, seed=1, threads=0):
 
 
 def simulate(config, table, runs=1000, steps=1000, seed=1, threads=0, target=None):
-    """The paper's Monte Carlo test (``ipwalk simulate --json``)."""
+    """The paper's Monte Carlo test (``ipwalk simulate --json``): `runs` walks of `steps`
+    steps each from uniform start speeds, random errors in D; falls by mode and the final
+    speeds. `target` only picks the column of a .mat table."""
     config = _config(config)
     return _ipwalk.simulate(config, as_table(table, config, target), runs, steps, seed, threads)
 
@@ -172,7 +232,7 @@ def markov(config, table, target=None, bins=2000, scale=1.0, distribution="paper
     from an interval Markov chain (``ipwalk markov --json``). Without a target (none given,
     none carried by the table) there is no goal set and no steps to it."""
     config = _config(config)
-    if target is None and isinstance(table, (str, _os.PathLike)):
+    if target is None:
         target = table_target(table)
     return _ipwalk.markov(config, as_table(table, config, target), target, bins, scale, distribution, threads)
 
@@ -184,6 +244,17 @@ def robustness(config, tables, scales=(), bins=500, distribution="paper", target
     labelled = [(_os.fspath(t) if isinstance(t, (str, _os.PathLike)) else "table %d" % k, as_table(t, config))
                 for k, t in enumerate(tables)]
     return _ipwalk.robustness(config, labelled, list(scales), bins, distribution, list(targets))
+
+
+def family(config, targets, max_steps=3, threads=0):
+    """``ipwalk family``: certified controllers for several targets on one grid of measured
+    speeds and the proved switching matrix; the dict of family.json. `targets`: a list of
+    speeds (rad/s) or the text "LO:HI:N"; max_steps=None: the narrowest goal sets with any
+    finite worst-case step count."""
+    config = _config(config)
+    if isinstance(targets, str):
+        return _ipwalk.family(config, [], targets, max_steps, threads)
+    return _ipwalk.family(config, [float(t) for t in _np.atleast_1d(targets)], "", max_steps, threads)
 
 
 def nlp(config, points=None, processes=0):

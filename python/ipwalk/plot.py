@@ -1,7 +1,9 @@
-"""The paper's figures and ipwalk's own, drawn with matplotlib (Agg, headless).
+"""The paper's figures and ipwalk's own, drawn with matplotlib.
 
-Each figure function returns a matplotlib Figure (no pyplot state); `save`
-writes it as .png, .svg or .pdf. From the shell::
+Each figure function returns a matplotlib Figure (no pyplot state, and the
+backend is left as the user set it: in Jupyter the Figure displays inline);
+`save` writes it as .png, .svg or .pdf. Legends sit outside the plotting
+area, so that they cover no data. From the shell::
 
     ipwalk plot KIND ... --out FILE.png        (or: python3 -m ipwalk.plot KIND ...)
 
@@ -10,19 +12,19 @@ Series carry a `gid` (e.g. "nominal", "envelope", "goal_set") so that tests
 and scripts can find them.
 """
 import argparse
+import functools
 import json
 import os
 import sys
 
 import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch, Rectangle
+from matplotlib.ticker import MaxNLocator
 
-matplotlib.use("Agg")
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Patch, Rectangle  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
-
-import ipwalk  # noqa: E402
+import ipwalk
 
 KINDS = ("tables", "returnmap", "verdict", "trajectories", "front", "switching", "robustness")
 FORMATS = (".png", ".svg", ".pdf")
@@ -41,9 +43,9 @@ MODE_MARKERS = {"flight_early": "^", "heel_strike": "X", "flight_late": "v", "fa
 SPEED = "rad/s"
 
 
-def _figure(rows=1, height=4.0, sharex=True, ratios=None):
+def _figure(rows=1, height=4.0, sharex=True, ratios=None, width=6.4):
     with matplotlib.rc_context(STYLE):
-        fig = Figure(figsize=(6.4, height), layout="constrained")
+        fig = Figure(figsize=(width, height), layout="constrained")
         axes = fig.subplots(rows, 1, sharex=sharex, squeeze=False,
                             gridspec_kw={"height_ratios": ratios} if ratios else None)[:, 0]
     return fig, list(axes)
@@ -51,11 +53,17 @@ def _figure(rows=1, height=4.0, sharex=True, ratios=None):
 
 def _styled(draw):
     """Runs a drawing function under STYLE (fonts, grid, line widths)."""
+    @functools.wraps(draw)  # the real signature and docstring
     def wrapper(*args, **kwargs):
         with matplotlib.rc_context(STYLE):
             return draw(*args, **kwargs)
-    wrapper.__name__, wrapper.__doc__ = draw.__name__, draw.__doc__
     return wrapper
+
+
+def _legend_outside(ax, **kwargs):
+    """The axes' legend to the right of its plotting area (it covers no data)."""
+    kwargs.setdefault("fontsize", 7.5)
+    return ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kwargs)
 
 
 def save(fig, path):
@@ -131,9 +139,9 @@ def _title(label, report):
 def tables(config, table_list, labels=None, targets=None):
     """Paper Fig. 3 and 4: push-off p(omega) and step angle phi(omega) of one or more tables."""
     config = ipwalk._config(config)
-    fig, (ax_p, ax_phi) = _figure(2, height=5.0)
+    fig, (ax_p, ax_phi) = _figure(2, height=5.0, width=8.4)
     for k, table in enumerate(table_list):
-        target = targets[k] if targets else (ipwalk.table_target(table) if isinstance(table, str) else None)
+        target = targets[k] if targets else ipwalk.table_target(table)
         t = ipwalk.as_table(table, config, target)
         label = labels[k] if labels else _label(table, target)
         color = SERIES[k % len(SERIES)]
@@ -150,7 +158,7 @@ def tables(config, table_list, labels=None, targets=None):
     ax_phi.set_xlabel(f"measured mid-stance speed $\\hat{{\\omega}}$ ({SPEED})")
     ax_p.set_title("controller tables (dotted: target speeds)")
     ax_phi.set_xlim(0, config.speed_max)
-    ax_p.legend(loc="best")
+    _legend_outside(ax_p, fontsize=8)
     return fig
 
 
@@ -202,7 +210,7 @@ def returnmap(config, table, target=None, report=None, cells=None):
     the undisturbed curve, the goal and viable sets and the diagonals."""
     config = ipwalk._config(config)
     t, target, report = _verified(config, table, target, report, cells)
-    fig, (ax,) = _figure(1, height=5.0)
+    fig, (ax,) = _figure(1, height=5.0, width=9.0)
     w = config.speed_max
     _envelope(ax, report["cells"])
     _nominal(ax, config, t)
@@ -224,7 +232,7 @@ def returnmap(config, table, target=None, report=None, cells=None):
     ax.set_xlabel(f"true mid-stance speed at step k, $\\omega_k$ ({SPEED})")
     ax.set_ylabel(f"mid-stance speed at step k+1, $\\omega_{{k+1}}$ ({SPEED})")
     ax.set_title(_title(_label(table), report), fontsize=9)
-    ax.legend(loc="upper left", fontsize=7.5)
+    _legend_outside(ax)
     return fig
 
 
@@ -234,7 +242,7 @@ def verdict(config, table, target=None, report=None, cells=None):
     counterexamples marked by failure mode, and the worst-case steps to the goal set."""
     config = ipwalk._config(config)
     _, target, report = _verified(config, table, target, report, cells)
-    fig, (ax, ax_steps) = _figure(2, height=4.6, ratios=[1.2, 1])
+    fig, (ax, ax_steps) = _figure(2, height=4.6, ratios=[1.2, 1], width=8.4)
     rows = {"verdict": 4}
     rows.update({mode: 3 - i for i, mode in enumerate(MODE_MARKERS)})
     names = {"safe": "proved fall-free", "fails": "refuted", "unknown": "unknown"}
@@ -248,7 +256,7 @@ def verdict(config, table, target=None, report=None, cells=None):
     ax.set_ylim(-0.7, 4.7)
     ax.grid(axis="y", visible=False)
     ax.set_title(_title(_label(table), report), fontsize=9)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=3, fontsize=7.5)
+    _legend_outside(ax)
     _steps_panel(ax_steps, report)
     ax_steps.set_xlim(0, config.speed_max)
     ax_steps.set_xlabel(f"true mid-stance speed $\\omega$ ({SPEED})")
@@ -273,7 +281,7 @@ def _steps_panel(ax, report):
     ticks = list(range(0, never, max(1, never // 6))) + [never]
     ax.set_yticks(ticks, [str(t) for t in ticks[:-1]] + ["never"])
     ax.set_ylabel("worst-case steps")
-    ax.legend(loc="upper right", fontsize=7.5)
+    _legend_outside(ax)
 
 
 def simulate_trajectories(config, table, runs=20, steps=30, seed=1):
@@ -304,7 +312,7 @@ def trajectories(config, table, target=None, runs=20, steps=30, seed=1, report=N
     config = ipwalk._config(config)
     t, target, report = _verified(config, table, target, report)
     speeds, fell = simulate_trajectories(config, t, runs, steps, seed)
-    fig, (ax,) = _figure(1, height=4.0)
+    fig, (ax,) = _figure(1, height=4.0, width=8.0)
     _goal_band(ax, report["goal_set"], vertical=False, horizontal=True, label="goal set (proved invariant)")
     ax.axhline(target, color=COLORS["goal"], ls=":", lw=1.2, label=f"target {target:.3f} {SPEED}", gid="target")
     k = np.arange(steps + 1)
@@ -320,40 +328,55 @@ def trajectories(config, table, target=None, runs=20, steps=30, seed=1, report=N
     ax.set_xlabel("step k")
     ax.set_ylabel(f"mid-stance speed $\\omega_k$ ({SPEED})")
     ax.set_title(f"{_label(table)}: Monte Carlo (seed {seed}), {int((fell >= 0).sum())} falls", fontsize=9)
-    ax.legend(loc="upper right", fontsize=7.5)
+    _legend_outside(ax)
     return fig
+
+
+def _front_points(c, source):
+    """(steps, widths) of a controller's front and (steps, widths) of its certified tables
+    (the points `design --certify-front` certified: certified_goal_set / certified_width)."""
+    name, pts = _require(c, "name", source), _require(c, "front", f"{source}: {c.get('name', 'controller')}")
+    steps = [_require(p, "max_steps", f"{source}: {name}.front") for p in pts]
+    widths = [_require(p, "width", f"{source}: {name}.front") for p in pts]
+    cert = [(p["certified_max_steps"], p.get("certified_width") or p["certified_goal_set"][1] - p["certified_goal_set"][0])
+            for p in pts if p.get("certified_goal_set") is not None and p.get("certified_max_steps") is not None]
+    return name, (steps, widths), cert
 
 
 @_styled
 def front(report, source="report"):
     """The width-steps trade-off front of each designed controller (design's report.json),
-    with the proved lower bound on the width of any goal set."""
+    the tables certified along it (``design --certify-front``), the exported controller and
+    the proved lower bound on the width of any goal set."""
     if isinstance(report, (str, os.PathLike)):
         source, report = os.fspath(report), _read_json(report)
     controllers = _require(report, "controllers", source)
-    fig, (ax,) = _figure(1, height=4.0)
+    fig, (ax,) = _figure(1, height=4.0, width=8.0)
+    handles = []
     for k, c in enumerate(controllers):
-        name, pts = _require(c, "name", source), _require(c, "front", f"{source}: controller {k}")
+        name, (steps, widths), cert = _front_points(c, source)
         color = SERIES[k % len(SERIES)]
-        steps = [_require(p, "max_steps", f"{source}: {name}.front") for p in pts]
-        widths = [_require(p, "width", f"{source}: {name}.front") for p in pts]
-        ax.plot(steps, widths, "-o", ms=4, color=color, label=f"{name}: design engine", gid=f"front:{name}")
-        cert = [(p["certified_max_steps"], p["certified_goal_set"]) for p in pts
-                if p.get("certified") and p.get("certified_max_steps") is not None]
+        ax.plot(steps, widths, "-o", ms=4, color=color, gid=f"front:{name}", zorder=2)
+        handles.append(Line2D([], [], color=color, marker="o", ms=4, label=name))
         if cert:
-            ax.plot([s for s, _ in cert], [g[1] - g[0] for _, g in cert], "s", mfc="none", ms=7, color=color,
-                    label=f"{name}: certified tables", gid=f"certified:{name}")
+            ax.plot([s for s, _ in cert], [w for _, w in cert], "s", mfc="none", ms=8, mew=1.2, color=color,
+                    gid=f"certified:{name}", zorder=3)
         if c.get("width") is not None and c.get("max_steps_to_goal") is not None:
-            ax.plot([c["max_steps_to_goal"]], [c["width"]], "*", ms=13, color=color, mec="k", mew=0.6,
-                    label=f"{name}: exported (certified)", gid=f"exported:{name}")
+            # Later stars smaller and on top: stars at one point stay visible as rings.
+            ax.plot([c["max_steps_to_goal"]], [c["width"]], "*", ms=max(6.0, 15.0 - 3.5 * k), color=color, mec="k",
+                    mew=0.6, gid=f"exported:{name}", zorder=4 + k)
         if c.get("width_lower_bound") is not None:
-            ax.axhline(c["width_lower_bound"], color=color, ls="--", lw=1.0,
-                       label=f"{name}: proved width ≥ {c['width_lower_bound']:.3f}", gid=f"bound:{name}")
+            ax.axhline(c["width_lower_bound"], color=color, ls="--", lw=1.0, gid=f"bound:{name}", zorder=1)
+    kinds = [Line2D([], [], color="0.3", marker="o", ms=4, label="front (design engine)"),
+             Line2D([], [], color="0.3", marker="s", mfc="none", ls="none", ms=8, label="certified table"),
+             Line2D([], [], color="0.3", marker="*", mec="k", ls="none", ms=11, label="exported (certified)"),
+             Line2D([], [], color="0.3", ls="--", label="proved width lower bound")]
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("worst-case steps to the goal set")
     ax.set_ylabel(f"goal set width ({SPEED})")
     ax.set_ylim(bottom=0)
     ax.set_title("width-steps front (dashed: no controller holds a narrower goal set)")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=7.5, ncol=min(3, len(controllers)))
+    _legend_outside(ax, handles=handles + kinds)
     return fig
 
 
@@ -409,11 +432,13 @@ def switching(family, source="family"):
     ax.set_ylabel(f"from the goal set of target ({SPEED})")
     bar = fig.colorbar(image, ax=ax, shrink=0.85, ticks=MaxNLocator(integer=True, steps=[1, 2, 5, 10]))
     bar.set_label("proved worst-case steps into its goal set")
-    handles = [Patch(facecolor="#e0e0e0", hatch="///", edgecolor="#888888", label="never (not proved)")]
+    handles = []
+    if not np.isfinite(values).all():  # only when a cell is hatched
+        handles.append(Patch(facecolor="#e0e0e0", hatch="///", edgecolor="#888888", label="never (not proved)"))
     if not all(certified):
         handles.append(Patch(color="none", label="* member not certified"))
-    ax.legend(handles=handles, ncol=len(handles),
-              loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=8)
+    if handles:
+        ax.legend(handles=handles, ncol=len(handles), loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=8)
     ax.set_title(f"switching between the {n} members of a family")
     return fig
 
@@ -428,38 +453,54 @@ def _bounds(points, key, source):
     return np.array(rows).T if rows else np.zeros((4, 0))
 
 
+def _log_limits(curves):
+    """(bottom, top) of the log axis of the mean steps to a fall: whole decades around the
+    finite values, the top one decade above the largest (an infinite bound is drawn there)."""
+    finite = [v for values in curves for v in values if np.isfinite(v) and v > 0]
+    if not finite:
+        return 1.0, 1e3
+    return 10.0 ** np.floor(np.log10(min(finite))), 10.0 ** (np.ceil(np.log10(max(finite))) + 1)
+
+
 @_styled
 def robustness(report, source="robustness"):
     """Fall-rate bounds against the scale S of the disturbance box (``ipwalk robustness
     --json``): the proved band and the estimate of the mean steps to a fall and of the
     probability of falling within 1000 steps, per table, and the largest scale at which
-    a controller is still certified per target."""
+    a controller is still certified per target. An infinite mean (no fall proved possible)
+    is drawn at the top edge of the axis, marked with a triangle."""
     if isinstance(report, (str, os.PathLike)):
         source, report = os.fspath(report), _read_json(report)
     curves = _require(report, "tables", source)
-    fig, (top, bottom) = _figure(2, height=5.6)
-    for k, c in enumerate(curves):
+    fig, (top, bottom) = _figure(2, height=5.6, width=8.4)
+    means = [(c, _bounds(_require(c, "points", f"{source}: tables[{k}]"), "mean_steps_to_fall",
+                         f"{source}: {c.get('table')}")) for k, c in enumerate(curves)]
+    floor, ceiling = _log_limits([b for _, (_, lo, est, hi) in means for b in (lo, est, hi)])
+    for k, (c, (s, lo, est, hi)) in enumerate(means):
         name, color = str(_require(c, "table", f"{source}: tables[{k}]")), SERIES[k % len(SERIES)]
         label = os.path.basename(name)
-        pts = _require(c, "points", f"{source}: {name}")
-        s, lo, est, hi = _bounds(pts, "mean_steps_to_fall", f"{source}: {name}")
-        ceiling = 1e12  # infinite bounds drawn at the top of the axis
         top.fill_between(s, np.minimum(lo, ceiling), np.minimum(hi, ceiling), color=color, alpha=0.25,
                          label=f"{label}: proved bounds", gid=f"band:{label}")
         top.plot(s, np.minimum(est, ceiling), "-o", ms=3, color=color, label=f"{label}: estimate", gid=f"estimate:{label}")
-        s, lo, est, hi = _bounds(pts, "fall_within_1000_steps", f"{source}: {name}")
+        infinite = ~np.isfinite(hi)
+        if infinite.any():
+            top.plot(s[infinite], np.full(infinite.sum(), ceiling), "^", ms=6, color=color, clip_on=False,
+                     label=f"{label}: upper bound infinite", gid=f"infinite:{label}")
+        s, lo, est, hi = _bounds(c["points"], "fall_within_1000_steps", f"{source}: {name}")
         bottom.fill_between(s, lo, hi, color=color, alpha=0.25, gid=f"band1000:{label}")
         bottom.plot(s, est, "-o", ms=3, color=color, gid=f"estimate1000:{label}")
-    for j, c in enumerate(report.get("largest_certified_scale") or []):
+    for c in report.get("largest_certified_scale") or []:
         if c.get("scale") is not None:
             for ax in (top, bottom):
                 ax.axvline(c["scale"], color=COLORS["bound"], ls="--", lw=0.9, gid="certified_scale")
-            top.text(c["scale"], 1.02, f"{c['target']:.2f}", transform=top.get_xaxis_transform(), ha="center",
-                     fontsize=7.5)
+            # Inside the axes, under its top edge: clear of the title.
+            top.text(c["scale"], 0.97, f" {c['target']:.2f}", transform=top.get_xaxis_transform(), ha="left",
+                     va="top", fontsize=7.5, gid="certified_scale_label")
     top.set_yscale("log")
+    top.set_ylim(floor, ceiling)
     top.set_ylabel("mean steps to a fall")
     top.set_title("fall rate against the disturbance scale (dashed: largest certified scale per target, rad/s)")
-    top.legend(loc="upper right", fontsize=7.5)
+    _legend_outside(top)
     bottom.set_ylabel("P(fall within 1000 steps)")
     bottom.set_ylim(-0.02, 1.02)
     bottom.set_xlabel("scale S of the disturbance box D (every half-width times S)")

@@ -6,6 +6,12 @@ import subprocess
 
 import pytest
 
+# Under ctest, the tests run against the package `pip install .` put into a venv
+# (tests/python/pip_install.sh), not the build tree: make sure of it.
+if os.environ.get("IPWALK_EXPECT_INSTALLED"):
+    import ipwalk as _installed
+    assert _installed.__file__.startswith(os.environ["IPWALK_EXPECT_INSTALLED"] + os.sep), _installed.__file__
+
 SOURCE = os.path.abspath(os.environ.get("IPWALK_SOURCE_DIR", os.path.join(os.path.dirname(__file__), "..", "..")))
 CLI = os.environ.get("IPWALK_CLI", os.path.join(SOURCE, "build", "ipwalk"))
 CONFIG = os.path.join(SOURCE, "grids", "ranger-paper.yaml")
