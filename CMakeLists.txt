@@ -49,6 +49,7 @@ set(IPWALK_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-con
 
 add_library(ipwalk_core
   src/model.cpp
+  src/advice.cpp
   src/interval.cpp
   src/table.cpp
   src/io.cpp
@@ -165,6 +166,9 @@ endif()
 
 # The Python module and `ipwalk plot` (only when pybind11 is found).
 add_subdirectory(python)
+
+# build/ipwalk.1, after the Python package (`ipwalk plot --help` is part of it).
+include(cmake/manpage.cmake)
 
 if(IPWALK_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)

@@ -1,4 +1,5 @@
 #include "ipwalk/io.hpp"
+#include "ipwalk/advice.hpp"
 #include "ipwalk/version.hpp"
 #include "ipwalk/detail/io_text.hpp"
 
@@ -126,21 +127,6 @@ class YamlSection {
       }
     }
     return InputError(message);
-  }
-  /// Levenshtein distance (keys are short).
-  static std::size_t edit_distance(const std::string& a, const std::string& b) {
-    std::vector<std::size_t> row(b.size() + 1);
-    for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
-    for (std::size_t i = 1; i <= a.size(); ++i) {
-      std::size_t diagonal = row[0];
-      row[0] = i;
-      for (std::size_t j = 1; j <= b.size(); ++j) {
-        const std::size_t above = row[j];
-        row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
-        diagonal = above;
-      }
-    }
-    return row[b.size()];
   }
   std::string label() const { return path_.empty() ? "<top level>" : path_; }
   std::string qualified(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }

@@ -16,6 +16,7 @@
 
 #include <unistd.h>
 
+#include "ipwalk/advice.hpp"
 #include "ipwalk/compare.hpp"
 #include "ipwalk/detail/parallel.hpp"
 #include "ipwalk/design.hpp"
@@ -1011,6 +1012,30 @@ void add_study_commands(CLI::App& app, const OptionKit& k, Commands& c) {
 
 }
 
+/// The help's types and defaults of the options read as text and parsed later
+/// (CLI11 would show TEXT, and limits --steps' 0 for "none").
+void describe_types(const Commands& c) {
+  const auto set = [](CLI::App* cmd, const std::string& name, const std::string& type, const char* shown = nullptr) {
+    CLI::Option* o = cmd->get_option(name);
+    o->type_name(type);
+    if (shown) o->default_str(shown);
+  };
+  const std::string bins = "INT in [1 - " + std::to_string(MarkovOptions::kMaxBins) + "]";
+  for (CLI::App* cmd : {c.markov, c.robust}) {
+    set(cmd, "--bins", bins);
+    set(cmd, "--distribution", "{paper,uniform}");
+    set(cmd, "--transitions", "{linear,boxes}");
+  }
+  set(c.markov, "--scale", "FLOAT");
+  set(c.robust, "--scales", "LO:HI:N");
+  c.robust->get_option("tables")->default_str("");
+  set(c.design, "--max-steps", "{K,none}");
+  set(c.family, "--max-steps", "{K,none}");
+  set(c.family, "--targets", "LO:HI:N");
+  set(c.limits, "--steps", "INT", "none");
+  for (CLI::App* cmd : {c.design, c.limits, c.robust}) set(cmd, "--target", "FLOAT ...", "");  // the config's
+}
+
 /// False (after saying so on stderr) if argv[1] names no command.
 bool known_command(const CLI::App& app, int argc, char** argv) {
   if (argc < 2 || argv[1][0] == '-') return true;
@@ -1024,12 +1049,38 @@ bool known_command(const CLI::App& app, int argc, char** argv) {
   return known;
 }
 
+/// "unknown option '--max-step' (did you mean '--max-steps'?)" for the first
+/// argument of the command that is no option of it; empty if every one is.
+std::string unknown_option(const CLI::App& app, int argc, char** argv) {
+  if (argc < 2 || argv[1][0] == '-') return "";
+  const CLI::App* cmd = nullptr;
+  for (const CLI::App* c : app.get_subcommands([](const CLI::App*) { return true; })) {
+    if (c->get_name() == argv[1]) cmd = c;
+  }
+  if (!cmd) return "";
+  std::vector<std::string> names;
+  for (const CLI::Option* o : cmd->get_options()) {
+    for (const std::string& l : o->get_lnames()) names.push_back("--" + l);
+    for (const std::string& n : o->get_snames()) names.push_back("-" + n);
+  }
+  for (int i = 2; i < argc; ++i) {
+    const std::string arg = argv[i], name = arg.substr(0, arg.find('='));
+    if (name.size() < 2 || name[0] != '-' || parse_finite(name) || std::find(names.begin(), names.end(), name) != names.end())
+      continue;  // a value (-3 included) or a known option
+    const std::optional<std::string> near = nearest(name, names, std::max<std::size_t>(2, name.size() / 3));
+    return cmd->get_name() + ": unknown option '" + name + "'" +
+           (near ? " (did you mean '" + *near + "'?)" : " (`ipwalk " + cmd->get_name() + " --help` lists them)");
+  }
+  return "";
+}
+
 /// The parsed command run: its exit code (2 for bad input, 3 for an internal error).
 int run_command(const Commands& c, Args& a) {
   try {
     if (c.plot->parsed()) return run_plot(*c.plot);  // needs no config
     if (!a.json_path.empty()) check_output_file(a.json_path, "--json");
     const Config config = load_config(a.config_path);
+    for (const std::string& w : implausible_values(config)) std::cerr << "ipwalk: warning: " << a.config_path << ": " << w << "\n";
     TerminalProgress terminal;
     a.terminal = &terminal;
     a.verify.progress = a.markov.progress = a.nlp.progress = a.compare.progress = a.simulate.progress =
@@ -1059,7 +1110,7 @@ int run_command(const Commands& c, Args& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"ipwalk: certified robust speed controllers for inverted-pendulum walking"};
+  CLI::App app{"ipwalk: certified robust speed controllers for inverted-pendulum walking", "ipwalk"};
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string("ipwalk ") + ipwalk::version);
   app.option_defaults()->always_capture_default();
@@ -1070,6 +1121,8 @@ int main(int argc, char** argv) {
   add_design_commands(app, kit, commands);
   commands.plot = add_plot_command(app);  // tools/plot_command.cpp
   add_study_commands(app, kit, commands);
+  describe_types(commands);
+  app.set_help_all_flag("--help-all", "Print the help of every command and exit (the man page's text)");
   if (!known_command(app, argc, argv)) return 2;
   try {
     app.parse(argc, argv);
@@ -1081,7 +1134,8 @@ int main(int argc, char** argv) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
     // Every usage error: exit 2, like every other bad input.
-    std::cerr << "ipwalk: error: " << e.what() << "\n";
+    const std::string unknown = dynamic_cast<const CLI::ExtrasError*>(&e) ? unknown_option(app, argc, argv) : "";
+    std::cerr << "ipwalk: error: " << (unknown.empty() ? std::string(e.what()) : unknown) << "\n";
     if (argc < 2) std::cerr << "  try: ipwalk --help\n";
     return 2;
   }
