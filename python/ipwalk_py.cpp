@@ -13,6 +13,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "ipwalk/advice.hpp"
 #include "ipwalk/compare.hpp"
 #include "ipwalk/design.hpp"
 #include "ipwalk/family.hpp"
@@ -125,6 +126,8 @@ void bind_config(py::module_& m) {
            "\"config\" field; config_from_dict reads it back.")
       .def_property_readonly("disturbance", [](const PyConfig& c) { return to_python(to_json(c.config.disturbance)); },
                              "the half-widths of D: leg_length (m), push_off (kg m/s), step_angle (rad), speed (rad/s)")
+      .def_property_readonly("warnings", [](const PyConfig& c) { return implausible_values(c.config); },
+                             "implausible values (a unit mistake?), one message each: what the CLI warns about")
       .def("__repr__", [](const PyConfig& c) { return "<ipwalk.Config " + c.config.name + " from " + c.source + ">"; });
   m.def("load_config", [](const std::string& path) { return PyConfig{load_config(path), path}; }, py::arg("path"),
         "Reads and validates a YAML parameter file (raises InputError naming the file, key and value).");

@@ -20,3 +20,7 @@ add_test(NAME Install.ConsumerFindsThePackage
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(Install.ConsumerFindsThePackage PROPERTIES TIMEOUT 600 PASS_REGULAR_EXPRESSION "ipwalk [0-9.]+: not certified.*ipwalk [0-9.]+: not certified.*ipwalk [0-9.]+")
 endif()
+
+# tools/setup.sh with fake package tools: IPWALK_SKIP_SETUP=1, and the clang runtime of the clang found.
+add_test(NAME Scripts.SetupSkipsAndMatchesClang COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/setup_sh.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(Scripts.SetupSkipsAndMatchesClang PROPERTIES PASS_REGULAR_EXPRESSION "setup.sh: passed")

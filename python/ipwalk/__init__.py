@@ -15,11 +15,12 @@ Installed with ``pip install .`` (see docs/python.md), or from the build folder:
 """
 import json as _json
 import os as _os
+import warnings as _warnings
 
 import numpy as _np
 
-from ._ipwalk import (FAILURE_MODES, Config, InputError, Table, __version__, load_config, read_table,
-                      table_to_c_header, table_to_csv)
+from ._ipwalk import (FAILURE_MODES, Config, InputError, Table, __version__, read_table, table_to_c_header,
+                      table_to_csv)
 from . import _ipwalk
 
 __all__ = ["__version__", "FAILURE_MODES", "Config", "InputError", "Table", "config_from_dict", "load_config",
@@ -41,12 +42,25 @@ def _plain(value):
     return value
 
 
+def _warned(config):
+    """The config, after a UserWarning per implausible value (as the CLI warns on stderr)."""
+    for message in config.warnings:
+        _warnings.warn(f"{config.source}: {message}", UserWarning, stacklevel=3)
+    return config
+
+
+def load_config(path):
+    """Reads and validates a YAML parameter file (docs/config.md); raises InputError naming the
+    file, key and value, and warns (UserWarning) about implausible values."""
+    return _warned(_ipwalk.load_config(_os.fspath(path)))
+
+
 def config_from_dict(values, source="<dict>"):
     """A Config from a dict with the keys of the YAML file (name, walker, limits, disturbance,
-    targets, ...; docs/config.md); numpy numbers and arrays are accepted."""
+    targets, ...; docs/config.md); numpy numbers and arrays are accepted. Warns like load_config."""
     if not isinstance(values, dict):
         raise InputError(f"{source}: a config must be a dict, got {type(values).__name__}")
-    return _ipwalk.config_from_dict(_plain(values), source)
+    return _warned(_ipwalk.config_from_dict(_plain(values), source))
 
 
 def table_from_dict(values, source="<dict>"):

@@ -51,6 +51,14 @@ def test_a_config_dict_of_numpy_numbers():
     assert ipwalk.config_from_dict(values).to_dict() == ipwalk.load_config(CONFIG).to_dict()
 
 
+def test_implausible_values_warn_as_the_cli_does():
+    values = ipwalk.load_config(CONFIG).to_dict()
+    values["walker"]["mass"] = 30000.0
+    with pytest.warns(UserWarning, match=r"<dict>: key 'walker.mass' = 30000 kg .*grams"):
+        config = ipwalk.config_from_dict(values)
+    assert len(config.warnings) == 1 and not ipwalk.load_config(CONFIG).warnings
+
+
 def test_what_json_cannot_hold_is_a_one_line_input_error():
     with pytest.raises(ipwalk.InputError) as e:
         ipwalk.table_from_dict({"omega": [0, 1], "p": [1, 1], "phi": [0.2, object()]})
