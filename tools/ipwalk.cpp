@@ -1052,8 +1052,8 @@ bool known_command(const CLI::App& app, int argc, char** argv) {
 /// "unknown option '--max-step' (did you mean '--max-steps'?)" for the first
 /// argument of the command that is no option of it; empty if every one is.
 std::string unknown_option(const CLI::App& app, int argc, char** argv) {
-  if (argc < 2 || argv[1][0] == '-') return "";
-  const CLI::App* cmd = nullptr;
+  if (argc < 2) return "";
+  const CLI::App* cmd = argv[1][0] == '-' ? &app : nullptr;  // ipwalk --verison: the top level's options
   for (const CLI::App* c : app.get_subcommands([](const CLI::App*) { return true; })) {
     if (c->get_name() == argv[1]) cmd = c;
   }
@@ -1063,13 +1063,14 @@ std::string unknown_option(const CLI::App& app, int argc, char** argv) {
     for (const std::string& l : o->get_lnames()) names.push_back("--" + l);
     for (const std::string& n : o->get_snames()) names.push_back("-" + n);
   }
-  for (int i = 2; i < argc; ++i) {
+  for (int i = cmd == &app ? 1 : 2; i < argc; ++i) {
     const std::string arg = argv[i], name = arg.substr(0, arg.find('='));
     if (name.size() < 2 || name[0] != '-' || parse_finite(name) || std::find(names.begin(), names.end(), name) != names.end())
       continue;  // a value (-3 included) or a known option
     const std::optional<std::string> near = nearest(name, names, std::max<std::size_t>(2, name.size() / 3));
-    return cmd->get_name() + ": unknown option '" + name + "'" +
-           (near ? " (did you mean '" + *near + "'?)" : " (`ipwalk " + cmd->get_name() + " --help` lists them)");
+    const std::string command = cmd == &app ? "ipwalk" : "ipwalk " + cmd->get_name();
+    return (cmd == &app ? "" : cmd->get_name() + ": ") + "unknown option '" + name + "'" +
+           (near ? " (did you mean '" + *near + "'?)" : " (`" + command + " --help` lists them)");
   }
   return "";
 }
@@ -1134,7 +1135,9 @@ int main(int argc, char** argv) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
     // Every usage error: exit 2, like every other bad input.
-    const std::string unknown = dynamic_cast<const CLI::ExtrasError*>(&e) ? unknown_option(app, argc, argv) : "";
+    // An option CLI11 did not expect, or one given instead of a command (ipwalk --verison).
+    const bool unexpected = dynamic_cast<const CLI::ExtrasError*>(&e) || (argc >= 2 && argv[1][0] == '-');
+    const std::string unknown = unexpected ? unknown_option(app, argc, argv) : "";
     std::cerr << "ipwalk: error: " << (unknown.empty() ? std::string(e.what()) : unknown) << "\n";
     if (argc < 2) std::cerr << "  try: ipwalk --help\n";
     return 2;

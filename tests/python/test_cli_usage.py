@@ -58,6 +58,11 @@ def test_an_unknown_option_suggests_the_nearest():
     done = run_cli("design", CONFIG, "--max-step", 4, check=False)
     assert done.returncode == 2
     assert done.stderr.strip() == "ipwalk: error: design: unknown option '--max-step' (did you mean '--max-steps'?)"
+    done = run_cli("--verison", check=False)
+    assert (done.returncode, done.stderr.strip()) == (2, "ipwalk: error: unknown option '--verison' (did you mean '--version'?)")
+    done = run_cli("verify", CONFIG, CONSTANT, "--zzzzzz", check=False)
+    assert done.stderr.strip() == "ipwalk: error: verify: unknown option '--zzzzzz' (`ipwalk verify --help` lists them)"
+    assert "unknown option" not in run_cli("simulate", CONFIG, CONSTANT, "--runs", -3, check=False).stderr  # a value
 
 
 def config_with(tmp_path, old, new):
