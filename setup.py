@@ -8,6 +8,7 @@ and its module copied: CI does not build the C++ twice. Its Python must have
 the ABI of the interpreter running pip, else the install fails saying so.
 """
 import glob
+import importlib.util
 import os
 import re
 import shutil
@@ -19,6 +20,12 @@ from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
 ROOT = os.path.dirname(os.path.abspath(__file__))
+
+if importlib.util.find_spec("wheel") is None:
+    # Without it setuptools fails with "invalid command 'bdist_wheel'".
+    sys.exit(f"setup.py: this Python ({sys.executable}, {sys.version.split()[0]}) has no 'wheel' package, which "
+             "pip install --no-build-isolation needs. Use a venv of Debian's /usr/bin/python3 (tools/setup.sh "
+             "installs python3-wheel, numpy and matplotlib for it), or install wheel into this Python.")
 
 
 def version():

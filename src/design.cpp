@@ -100,11 +100,12 @@ int max_nodes_of(const Config& config, const DesignOptions& options) {
 /// the time limit stopped it before a point (once a point is started, the
 /// design goes on after it, as far as the next check).
 bool certify_front(const Config& config, const WindowModel& model, const FrontOptions& fo, double target,
-                   int max_nodes, const VerifyOptions& verify_options, std::vector<FrontPoint>& front) {
+                   int max_nodes, const SlopeLimits& slopes, const VerifyOptions& verify_options,
+                   std::vector<FrontPoint>& front) {
   const VerifyOptions quick = without_search(verify_options);
   for (FrontPoint& p : front) {
     if (past(verify_options)) return false;
-    const DesignedController c = certify_goal(config, model, fo, target, p.goal_set, true, max_nodes, quick);
+    const DesignedController c = certify_goal(config, model, fo, target, p.goal_set, true, max_nodes, quick, slopes);
     p.certified = c.table && c.certificate.certified;
     if (p.certified) {
       p.certified_goal_set = c.certificate.goal_set;
@@ -153,7 +154,8 @@ std::optional<DesignedController> certify_attempts(const Config& config, const W
   FrontOptions entering = fo;
   for (int attempt = 0; attempt <= options.attempts && goal; ++attempt) {
     if (attempt > 0 && past(verify_options)) break;  // keep the best so far
-    DesignedController c = certify_goal(config, model, entering, target, goal->goal, true, max_nodes, quick);
+    DesignedController c =
+        certify_goal(config, model, entering, target, goal->goal, true, max_nodes, quick, options.max_slope);
     c.name = engine.name;
     c.max_steps = engine.max_steps;
     c.narrowest = engine.narrowest;
@@ -220,7 +222,7 @@ DesignedController design_target(const Config& config, const WindowModel& model,
     p.radius = measure_of(g.goal, target, GoalMeasure::radius);
   }
   if (past(verify_options)) return stop(out, late_note, true);
-  if (options.certify_front && !certify_front(config, model, fo, target, max_nodes, verify_options, out.front)) {
+  if (options.certify_front && !certify_front(config, model, fo, target, max_nodes, options.max_slope, verify_options, out.front)) {
     return stop(out, late_note, true);
   }
   std::optional<GoalChoice> goal =
@@ -235,7 +237,13 @@ DesignedController design_target(const Config& config, const WindowModel& model,
   std::optional<DesignedController> best =
       certify_attempts(config, model, fo, target, goal, out, options, verify_options);
   if (!best && past(verify_options)) return stop(out, late_note, true);
-  if (!best) return stop(out, "no table within " + std::to_string(max_nodes) + " nodes", false);
+  if (!best) {
+    return stop(out,
+                options.max_slope.any()
+                    ? "no table within the slope limits (and " + std::to_string(max_nodes) + " nodes)"
+                    : "no table within " + std::to_string(max_nodes) + " nodes",
+                false);
+  }
   DesignedController result = std::move(*best);
   if (!result.certificate.certified) {
     result.certificate = verify(config, *result.table, target, verify_options);  // with counterexamples
@@ -284,7 +292,7 @@ FrontOptions design_front_options(const Config& config, const EngineResolution& 
 
 DesignedController certify_goal(const Config& config, const WindowModel& model, const FrontOptions& front,
                                 double target, const Range& goal, bool arrive, int max_nodes,
-                                const VerifyOptions& verify_options) {
+                                const VerifyOptions& verify_options, const SlopeLimits& slopes) {
   const auto start = Clock::now();
   DesignedController c;
   c.name = controller_name(config, target);
@@ -310,9 +318,11 @@ DesignedController certify_goal(const Config& config, const WindowModel& model, 
   ExtractOptions eo;
   eo.max_nodes = max_nodes;
   eo.attain_from = target;
+  eo.slopes = slopes;
   const std::optional<ExtractedTable> table = extract_table(synthesis, levels, eo);
-  if (!table) {
-    c.note = "no table within " + std::to_string(max_nodes) + " nodes";
+  if (!table || !table->slopes_kept) {
+    c.note = !table ? "no table within " + std::to_string(max_nodes) + " nodes"
+                    : std::string("no table within the slope limits");
     c.seconds = since(start);
     return c;
   }
@@ -485,6 +495,13 @@ namespace {
 
 nlohmann::json range_json(const std::optional<Range>& r) { return r ? nlohmann::json(*r) : nlohmann::json(); }
 
+/// The table's steepest slopes per rad/s of measured speed (kg m/s, rad), or null.
+nlohmann::json slope_json(const DesignedController& c) {
+  if (!c.table) return nullptr;
+  const Control<double> s = c.table->steepest();
+  return {{"push_off", s.push_off}, {"step_angle", s.step_angle}};
+}
+
 /// What the float header's own certificate proves, or null.
 nlohmann::json float_json(const DesignedController& c) {
   if (!c.float_certificate) return nlohmann::json();
@@ -525,7 +542,9 @@ nlohmann::json steps_bound_json(const std::optional<StepsBound>& b) {
 
 /// size / bound, or null without a goal set or a positive bound.
 nlohmann::json ratio_json(const std::optional<double>& size, const std::optional<double>& bound) {
-  return size && bound && *bound > 0.0 ? nlohmann::json(*size / *bound) : nlohmann::json();
+  if (!size.has_value() || !bound.has_value()) return nullptr;
+  const double s = size.value(), b = bound.value();
+  return b > 0.0 ? nlohmann::json(s / b) : nlohmann::json();
 }
 
 std::optional<double> bound_of(const std::optional<GoalBound>& b) {
@@ -565,6 +584,7 @@ nlohmann::json summary_json(const DesignedController& c) {
                       {"float_header", float_json(c)},
                       {"safe_scale", c.safe_scale},
                       {"fall_free_scale", number(c.fall_free_scale)},
+                      {"steepest_slope", slope_json(c)},
                       {"designed_goal", c.table ? nlohmann::json(c.designed_goal) : nlohmann::json()},
                       {"front", front_json(c)},
                       {"nodes", c.table ? nlohmann::json(c.table->size()) : nlohmann::json()},
@@ -610,6 +630,7 @@ nlohmann::json to_json(const DesignedController& c, const Config& config) {
   j["float_header"] = float_json(c);
   j["safe_scale"] = c.safe_scale;
   j["fall_free_scale"] = c.fall_free_scale ? nlohmann::json(*c.fall_free_scale) : nlohmann::json();
+  j["steepest_slope"] = slope_json(c);
   j["design"] = {{"max_steps_asked", c.max_steps ? nlohmann::json(*c.max_steps) : nlohmann::json()},
                  {"designed_goal", c.designed_goal},
                  {"designed_steps", c.designed_steps},

@@ -13,6 +13,7 @@ struct Run {
   int first = 0, end = 0;  ///< pieces [first, end)
   int angle = 0;
   PushOffRange push_off;
+  double ramp = 0.0;       ///< measured-speed width of the change into this run
   Control<double> control(const WindowModel& m) const {
     return {0.5 * (push_off.lo + push_off.hi), m.angle(angle)};
   }
@@ -88,6 +89,26 @@ class Extractor {
     return true;
   }
 
+  /// Whether a ramp from a to b over measured speeds [y_lo, y_hi] (the
+  /// interpolant between two nodes there) serves every measurement in it:
+  /// cut into intervals no wider than half a piece, each checked with its
+  /// commands at both ends and in the middle.
+  bool ramp_serves(double y_lo, double y_hi, const Control<double>& a, const Control<double>& b) const {
+    const double piece = s_.pieces().front().hi - s_.pieces().front().lo;
+    const int parts = std::max(1, static_cast<int>(std::ceil(2.0 * (y_hi - y_lo) / piece)));
+    const auto mix = [&](double f) {
+      return Control<double>{a.push_off + f * (b.push_off - a.push_off), a.step_angle + f * (b.step_angle - a.step_angle)};
+    };
+    for (int q = 0; q < parts; ++q) {
+      const double f0 = static_cast<double>(q) / parts, f1 = static_cast<double>(q + 1) / parts;
+      const auto t = s_.targets(DesignPiece{y_lo + f0 * (y_hi - y_lo), y_lo + f1 * (y_hi - y_lo)}, levels_);
+      for (double f : {f0, 0.5 * (f0 + f1), f1}) {
+        if (!(m_.slack(mix(f), t) >= 0.0)) return false;
+      }
+    }
+    return true;
+  }
+
   /// Whether the table's linear blend between nodes i and k serves every
   /// measurement in between (checked at points no farther apart than half a piece).
   bool segment_serves(const std::vector<double>& y, const std::vector<Control<double>>& u, std::size_t i,
@@ -137,11 +158,20 @@ std::vector<int> held_pieces(const Synthesis& synthesis, const ExtractOptions& o
   return held;
 }
 
+/// The measured-speed width of a change of command from a to b: `blend`, or
+/// wider where a slope limit asks (with a thousandth to spare for rounding).
+double ramp_width(double blend, const SlopeLimits& slopes, const Control<double>& a, const Control<double>& b) {
+  double w = blend;
+  if (slopes.push_off) w = std::max(w, 1.001 * std::abs(b.push_off - a.push_off) / *slopes.push_off);
+  if (slopes.step_angle) w = std::max(w, 1.001 * std::abs(b.step_angle - a.step_angle) / *slopes.step_angle);
+  return w;
+}
+
 /// Greedy longest runs; at each change, the longest run whose blend with the
 /// previous command serves the measurements around the change. Counts the
 /// pieces no run serves and the blends not confirmed into `out`.
 std::vector<Run> greedy_runs(const Synthesis& synthesis, Extractor& x, const std::vector<int>& held, double blend,
-                             ExtractedTable& out) {
+                             const SlopeLimits& slopes, ExtractedTable& out) {
   const WindowModel& model = synthesis.model();
   const auto& pieces = synthesis.pieces();
   const int n = static_cast<int>(pieces.size());
@@ -164,11 +194,14 @@ std::vector<Run> greedy_runs(const Synthesis& synthesis, Extractor& x, const std
       const double at = pieces[static_cast<std::size_t>(first)].lo;
       const Control<double> previous = runs.back().control(model);
       const auto serves = std::find_if(candidates.begin(), candidates.end(), [&](const Run& r) {
-        return x.blend_serves(at - 0.5 * blend, at + 0.5 * blend, previous, r.control(model));
+        const double w = ramp_width(blend, slopes, previous, r.control(model));
+        return w == blend ? x.blend_serves(at - 0.5 * blend, at + 0.5 * blend, previous, r.control(model))
+                          : x.ramp_serves(at - 0.5 * w, at + 0.5 * w, previous, r.control(model));
       });
       if (serves != candidates.end()) chosen = *serves;
       else ++out.rough_blends;
     }
+    chosen.ramp = runs.empty() ? blend : ramp_width(blend, slopes, runs.back().control(model), chosen.control(model));
     runs.push_back(chosen);
     first = chosen.end;
   }
@@ -193,19 +226,21 @@ struct Nodes {
   }
 };
 
-/// Each run's command at both of its ends, the change between runs over
-/// `blend` around the pieces' common edge; then the nodes whose neighbours'
-/// blend serves every measurement between them removed.
-Nodes run_nodes(const Synthesis& synthesis, Extractor& x, const std::vector<Run>& runs, const std::vector<int>& held,
-                double blend) {
+/// Each run's command at both of its ends, the change between runs over its
+/// ramp around the pieces' common edge (a run shorter than its ramps gets
+/// one node, in the middle); then the nodes whose neighbours' blend serves
+/// every measurement between them removed. Nodes out of order (runs far
+/// shorter than their ramps) are left for the caller to refuse.
+Nodes run_nodes(const Synthesis& synthesis, Extractor& x, const std::vector<Run>& runs, const std::vector<int>& held) {
   const WindowModel& model = synthesis.model();
   const auto& pieces = synthesis.pieces();
   const double smax = model.config().limits.speed_max;
   Nodes nodes;
   for (std::size_t r = 0; r < runs.size(); ++r) {
     const Control<double> c = runs[r].control(model);
-    const double start = r == 0 ? 0.0 : pieces[static_cast<std::size_t>(runs[r].first)].lo + 0.5 * blend;
-    const double end = r + 1 == runs.size() ? smax : pieces[static_cast<std::size_t>(runs[r].end)].lo - 0.5 * blend;
+    double start = r == 0 ? 0.0 : pieces[static_cast<std::size_t>(runs[r].first)].lo + 0.5 * runs[r].ramp;
+    double end = r + 1 == runs.size() ? smax : pieces[static_cast<std::size_t>(runs[r].end)].lo - 0.5 * runs[r + 1].ramp;
+    if (end < start && r > 0 && r + 1 < runs.size()) start = end = 0.5 * (start + end);
     const char keep = held[static_cast<std::size_t>(runs[r].first)] != 0;
     nodes.push(start, c, keep);
     if (end > start) nodes.push(end, c, keep);
@@ -231,17 +266,31 @@ std::optional<ExtractedTable> extract_table(const Synthesis& synthesis, const Le
   const double blend = options.blend_width > 0.0 ? options.blend_width : 0.25 * (pieces.front().hi - pieces.front().lo);
   Extractor x(synthesis, levels);
   ExtractedTable out{ControllerTable({0.0, 1.0}, {0.0, 0.0}, {0.0, 0.0}), 0, 0, 0};
-  const std::vector<int> held = held_pieces(synthesis, options);
-  const std::vector<Run> runs = greedy_runs(synthesis, x, held, blend, out);
+  const std::vector<int> held = options.slopes.any() ? std::vector<int>(pieces.size(), 0) : held_pieces(synthesis, options);
+  const std::vector<Run> runs = greedy_runs(synthesis, x, held, blend, options.slopes, out);
   out.runs = static_cast<int>(runs.size());
-  const Nodes nodes = run_nodes(synthesis, x, runs, held, blend);
+  Nodes nodes = run_nodes(synthesis, x, runs, held);
   if (static_cast<int>(nodes.y.size()) > options.max_nodes) return std::nullopt;
+  if (!std::is_sorted(nodes.y.begin(), nodes.y.end()) ||
+      std::adjacent_find(nodes.y.begin(), nodes.y.end()) != nodes.y.end() || nodes.y.front() != 0.0) {
+    // Ramps wider than the runs between them: no table keeps the slopes; the
+    // nodes in order, for the closest table.
+    out.slopes_kept = false;
+    std::vector<std::size_t> order;
+    for (std::size_t i = 0; i < nodes.y.size(); ++i) {
+      if (order.empty() || nodes.y[i] > nodes.y[order.back()]) order.push_back(i);
+    }
+    Nodes kept;
+    for (std::size_t i : order) kept.push(nodes.y[i], nodes.u[i], nodes.kept[i]);
+    nodes = kept;
+  }
   std::vector<double> p, phi;
   for (const Control<double>& c : nodes.u) {
     p.push_back(std::clamp(c.push_off, 0.0, model.config().limits.push_off_max));
     phi.push_back(std::clamp(c.step_angle, 0.0, model.config().limits.step_angle_max));
   }
   out.table = ControllerTable(nodes.y, p, phi, "extracted table");
+  out.slopes_kept = out.slopes_kept && options.slopes.kept_by(out.table);
   return out;
 }
 

@@ -441,7 +441,7 @@ namespace {
 const std::set<std::string> kExportKeys = {"name",     "target",   "config",         "certificate", "design",
                                            "note",     "format",   "format_version", "ipwalk_version",
                                            "units",    "config_file", "settings",    "reproduce",
-                                           "steady_speed", "float_header", "safe_scale", "fall_free_scale"};
+                                           "steady_speed", "float_header", "safe_scale", "fall_free_scale", "steepest_slope"};
 
 void reject_unknown_keys(const nlohmann::json& t, bool top_level, const std::string& source) {
   for (const auto& [key, value] : t.items()) {

@@ -171,4 +171,14 @@ ControlHull ControllerTable::slope_hull(double lo, double hi) const {
   return *h;
 }
 
+Control<double> ControllerTable::steepest() const {
+  const ControlHull h = slope_hull(speeds_.front(), speeds_.back());
+  return {std::max(-h.push_off.lower(), h.push_off.upper()), std::max(-h.step_angle.lower(), h.step_angle.upper())};
+}
+
+bool SlopeLimits::kept_by(const ControllerTable& table) const {
+  const Control<double> s = table.steepest();
+  return (!push_off || s.push_off <= *push_off) && (!step_angle || s.step_angle <= *step_angle);
+}
+
 }  // namespace ipwalk

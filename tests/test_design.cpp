@@ -166,6 +166,41 @@ TEST(Design, ASafeScaleIsProvedAndTheDesignWithoutOneLacksIt) {
   EXPECT_THROW(design(c, {target}, fixed), InputError);
 }
 
+// Slope limits: the certified table keeps them (its slopes computed here from
+// its nodes), a fresh verification certifies it again, and the design
+// without them is steeper (the limits did something); its cost in radius is
+// what the report says.
+TEST(Design, SlopeLimitsAreKeptByTheCertifiedTable) {
+  const Config c = code_config();
+  DesignOptions limited = no_bound(), free = no_bound();
+  for (DesignOptions* o : {&limited, &free}) {
+    o->steady_runs = 0;
+    o->safe_scale = 1.0;
+  }
+  limited.max_slope = SlopeLimits{40.0, 2.0};
+  for (const double target : {c.targets[0], c.targets[2]}) {
+    const DesignedController d = design(c, {target}, limited).controllers[0];
+    const DesignedController f = design(c, {target}, free).controllers[0];
+    ASSERT_TRUE(d.certified()) << d.note;
+    ASSERT_TRUE(f.certified()) << f.note;
+    double push = 0.0, angle = 0.0, push_free = 0.0;
+    for (std::size_t k = 0; k + 1 < d.table->size(); ++k) {
+      const double run = d.table->speeds()[k + 1] - d.table->speeds()[k];
+      push = std::max(push, std::abs(d.table->push_off()[k + 1] - d.table->push_off()[k]) / run);
+      angle = std::max(angle, std::abs(d.table->step_angle()[k + 1] - d.table->step_angle()[k]) / run);
+    }
+    for (std::size_t k = 0; k + 1 < f.table->size(); ++k) {
+      const double run = f.table->speeds()[k + 1] - f.table->speeds()[k];
+      push_free = std::max(push_free, std::abs(f.table->push_off()[k + 1] - f.table->push_off()[k]) / run);
+    }
+    EXPECT_LE(push, 40.0) << target;
+    EXPECT_LE(angle, 2.0) << target;
+    EXPECT_GT(push_free, 40.0) << target << ": the design without limits is as gentle";
+    EXPECT_TRUE(verify(c, *d.table, target).certified) << target;
+    EXPECT_EQ(summary_json(d)["steepest_slope"]["push_off"].get<double>(), d.table->steepest().push_off);
+  }
+}
+
 TEST(Design, ResultDoesNotDependOnThreadCount) {
   const Config c = code_config();
   DesignOptions one = no_bound(), two = no_bound();

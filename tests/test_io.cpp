@@ -219,7 +219,9 @@ TEST(CHeader, FloatAndDoubleHeadersStayWithinTheirRoundingBound) {
       }
       EXPECT_EQ(rows, 1000000) << type << " " << flags;
       // Float rounding is far wider than the double enclosure: the check sees it.
-      if (single) EXPECT_GT(inexact, 100000) << flags;
+      if (single) {
+        EXPECT_GT(inexact, 100000) << flags;
+      }
     }
   }
   std::filesystem::remove_all(dir);

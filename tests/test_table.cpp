@@ -27,6 +27,23 @@ TEST(ControllerTable, InterpolatesLinearlyAndClampsOutside) {
   EXPECT_DOUBLE_EQ(t.at(7.0).step_angle, 0.30);
 }
 
+// The steepest slopes are those of the steepest segments (|-6| and |0.2|
+// here: the push-off falls 6 over the first rad/s, the angle rises 0.1 over
+// the second), rounded outward; a limit below either is not kept.
+TEST(ControllerTable, SteepestSlopesAndTheirLimits) {
+  const ControllerTable t = three_nodes();
+  const Control<double> s = t.steepest();
+  EXPECT_GE(s.push_off, 6.0);
+  EXPECT_LE(s.push_off, 6.0 + 1e-14);
+  EXPECT_GE(s.step_angle, 0.2);
+  EXPECT_LE(s.step_angle, 0.2 + 1e-15);
+  EXPECT_TRUE(SlopeLimits{}.kept_by(t));
+  EXPECT_TRUE((SlopeLimits{6.01, 0.21}).kept_by(t));
+  EXPECT_FALSE((SlopeLimits{5.99, std::nullopt}).kept_by(t));
+  EXPECT_FALSE((SlopeLimits{std::nullopt, 0.19}).kept_by(t));
+  EXPECT_FALSE((SlopeLimits{6.0, 0.2}).kept_by(ControllerTable({0.0, 0.5}, {0.0, 3.1}, {0.3, 0.3})));
+}
+
 TEST(ControllerTable, JetInterpolationCarriesTheSlope) {
   using J = ceres::Jet<double, 1>;
   const ControllerTable t = three_nodes();

@@ -30,7 +30,7 @@ libs=(-lyaml-cpp $(pkg-config --libs matio) -lz)
 matio_soname=$(objdump -p "$(pkg-config --variable=libdir matio)/libmatio.so" | awk '$1 == "SONAME" {print $2}')
 [ -n "$matio_soname" ] || { echo "fuzz: cannot read matio's soname" >&2; exit 1; }
 flags+=("-DIPWALK_MATIO_SONAME=\"$matio_soname\"")
-sources=(src/model.cpp src/table.cpp src/io.cpp src/io_mat.cpp src/mat_elements.cpp)
+sources=(src/model.cpp src/table.cpp src/io.cpp src/io_mat.cpp src/mat_elements.cpp src/advice.cpp)
 harnesses=(config csv json mat)
 
 # Rebuild an object when its source or any header is newer.

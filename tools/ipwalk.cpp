@@ -595,6 +595,8 @@ nlohmann::json design_settings(const Args& a) {
   return {{"max_steps", a.max_steps},
           {"objective", a.objective},
           {"safe_scale", a.safe_scale},
+          {"max_slope", {{"push_off", a.design.max_slope.push_off ? nlohmann::json(*a.design.max_slope.push_off) : nlohmann::json()},
+                         {"step_angle", a.design.max_slope.step_angle ? nlohmann::json(*a.design.max_slope.step_angle) : nlohmann::json()}}},
           {"max_nodes", a.design.max_nodes ? nlohmann::json(*a.design.max_nodes) : nlohmann::json("config")},
           {"excesses", a.design.excesses},
           {"attempts", a.design.attempts},
@@ -671,6 +673,8 @@ int run_design(const Config& config, Args a) {
     j["settings"] = design_settings(a);
     j["reproduce"] = "ipwalk design " + a.config_path + " --target " + exact(c.target) + " --max-steps " + a.max_steps +
                      " --objective " + a.objective + " --safe-scale " + a.safe_scale +
+                     (a.design.max_slope.push_off ? " --max-slope-push-off " + exact(*a.design.max_slope.push_off) : std::string()) +
+                     (a.design.max_slope.step_angle ? " --max-slope-step-angle " + exact(*a.design.max_slope.step_angle) : std::string()) +
                      (a.design.max_nodes ? " --max-nodes " + std::to_string(*a.design.max_nodes) : std::string());
     write_json(stem + ".json", j);
     write_headers(c, config, a, stem);
@@ -1005,6 +1009,12 @@ void add_design_commands(CLI::App& app, const OptionKit& k, Commands& c) {
                        "a margin beyond D: also keep every speed fall-free under this many times D, proved by the "
                        "verifier; goal set and steps stay those proved under D. 1 = none; auto (default): per target "
                        "the largest of 1.5, 1.3, 1.2, 1.1 costing at most 10 % in radius");
+  c.design->add_option("--max-slope-push-off", k.a.design.max_slope.push_off,
+                       "a limit on the table's push-off slope, kg m/s per rad/s of measured speed (default: none)")
+      ->check(CLI::PositiveNumber);
+  c.design->add_option("--max-slope-step-angle", k.a.design.max_slope.step_angle,
+                       "a limit on the table's step-angle slope, rad per rad/s of measured speed (default: none)")
+      ->check(CLI::PositiveNumber);
   c.design->add_option("--max-nodes", k.a.design.max_nodes, "most table nodes (default: the config's engine.max_nodes)")
       ->check(CLI::Range(4, 100000));
   c.design->add_flag("--steps-bound", k.a.design.steps_bound,

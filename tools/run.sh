@@ -13,6 +13,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 config="${1:-grids/ranger-paper.yaml}"
 out="${2:-results}"
+[ "$out" = / ] || out="${out%/}"  # out/ and out name one folder: no out//name in what is printed
 bash tools/setup.sh
 if [ "${IPWALK_SKIP_BUILD:-0}" != 1 ]; then
   cmake --preset default > /dev/null

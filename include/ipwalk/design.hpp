@@ -29,6 +29,9 @@ struct DesignOptions {
   /// with any finite number.
   std::optional<int> max_steps = 3;
   std::optional<int> max_nodes;  ///< default: the config's engine.max_nodes
+  /// Bounds on the table's slopes per rad/s of measured speed (none: free);
+  /// a table that breaks them is never exported.
+  SlopeLimits max_slope;
   /// Goal sizes of the front (in `objective`), relative to the smallest invariant goal: (1 + r) times it.
   std::vector<double> excesses = {0.01, 0.02, 0.035, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0, 1.5};
   int attempts = 5;   ///< widenings of the goal when the certificate falls short of the design
@@ -157,9 +160,10 @@ FrontOptions design_front_options(const Config& config, const EngineResolution& 
 /// speed_max] (else no table); without, a first ring on each side of the goal
 /// suffices, and speeds beyond the levels grown only need a fall-free step
 /// inside [0, speed_max].
+/// With `slopes`, a table that breaks them is not kept (no table, a note).
 DesignedController certify_goal(const Config& config, const WindowModel& model, const FrontOptions& front,
                                 double target, const Range& goal, bool arrive, int max_nodes,
-                                const VerifyOptions& verify);
+                                const VerifyOptions& verify, const SlopeLimits& slopes = {});
 
 /// The exported JSON of one controller: the table, the config values, the
 /// disturbance bounds, its certificate (goal set, viable set, worst-case

@@ -27,6 +27,10 @@ struct ExtractOptions {
   /// reaches: from inside the goal set the worst case then reaches the goal's
   /// edges, and the certified goal set is the goal the levels were built for.
   std::optional<double> attain_from;
+  /// Bounds on the table's slopes: each change of command then ramps over
+  /// at least |change| / limit of measured speed (and attain_from's held
+  /// pieces are not held: their one-piece runs leave no room for a ramp).
+  SlopeLimits slopes;
 };
 
 struct ExtractedTable {
@@ -34,6 +38,9 @@ struct ExtractedTable {
   int runs = 0;           ///< constant-command runs before node removal
   int unserved = 0;       ///< pieces no single command could serve (the table still covers them)
   int rough_blends = 0;   ///< changes of command whose blend the engine could not confirm
+  /// The table keeps ExtractOptions::slopes (false: some run is shorter
+  /// than the ramps around it, and the table is only the closest one).
+  bool slopes_kept = true;
 };
 
 /// The table for the given level sets, or nullopt if it needs more than

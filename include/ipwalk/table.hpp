@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -133,6 +134,9 @@ class ControllerTable {
   /// piecewise linear, so K(x) - K(y) lies in this hull times (x - y) for x, y
   /// in [lo, hi] (the real-valued interpolant; `hull` adds the ulps).
   ControlHull slope_hull(double lo, double hi) const;
+  /// The steepest slope of each control over all speeds (per rad/s of
+  /// measured speed; upper ends of |slope_hull|, rounded outward).
+  Control<double> steepest() const;
 
  private:
   std::vector<double> speeds_;
@@ -142,6 +146,16 @@ class ControllerTable {
   Arithmetic arithmetic_ = Arithmetic::binary64;
   bool uniform_ = false;          ///< nodes evenly spaced (to within 1e-9 of the spacing)
   double inverse_spacing_ = 0.0;  ///< (size - 1) / (last speed - first speed)
+};
+
+/// Bounds on a table's slopes per rad/s of measured speed (`design
+/// --max-slope-push-off`, `--max-slope-step-angle`); none: free.
+struct SlopeLimits {
+  std::optional<double> push_off;    ///< kg m/s per rad/s
+  std::optional<double> step_angle;  ///< rad per rad/s
+  bool any() const { return push_off.has_value() || step_angle.has_value(); }
+  /// Whether `table` keeps them (ControllerTable::steepest, outward rounded).
+  bool kept_by(const ControllerTable& table) const;
 };
 
 }  // namespace ipwalk
