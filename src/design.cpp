@@ -468,8 +468,8 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
     const int steps = *c.certificate.max_steps_to_goal;
     if (job < n) {
       if (options.fall_free_scale_max > 1.0 || c.safe_scale > 1.0) {
-        c.fall_free_scale = fall_free_scale(config, *c.table, c.target, verify_options,
-                                            std::max(options.fall_free_scale_max, c.safe_scale), 7, c.safe_scale);
+        c.fall_free_scale = fall_free_scale(config, *c.table, verify_options,
+                                            std::max(options.fall_free_scale_max, c.safe_scale), 5, c.safe_scale);
         if (*c.fall_free_scale < c.safe_scale) {
           c.note += std::string(c.note.empty() ? "" : "; ") + "designed for " + fixed(c.safe_scale, 2) +
                     " x D but proved fall-free only up to " + fixed(*c.fall_free_scale, 2) + " x D";

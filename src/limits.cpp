@@ -10,6 +10,29 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+/// Where the fine engine certifies nothing (a target near speed_max, where
+/// the goal must reach it): what `ipwalk design` certifies in the measure,
+/// with any number of steps and no margin. Also an upper bound.
+std::optional<DesignedController> designed(const Config& config, double target, GoalMeasure measure,
+                                           const VerifyOptions& verify) {
+  if (Clock::now() > verify.deadline) return std::nullopt;
+  DesignOptions o;
+  o.objective = measure;
+  o.max_steps.reset();
+  o.bound.reset();
+  o.steps_radius_bound = false;
+  o.steady_runs = 0;
+  o.float_table = false;
+  o.safe_scale = 1.0;
+  o.fall_free_scale_max = 0.0;
+  o.threads = 1;
+  o.verify = verify;
+  o.verify.search = false;
+  DesignedController c = design(config, {target}, o).controllers[0];
+  if (!c.table || !c.certificate.certified || !c.certificate.goal_set) return std::nullopt;
+  return c;
+}
+
 /// The certified controller of least `measure` the fine design engine finds:
 /// its narrowest invariant goal, widened by each excess in turn until a
 /// table certifies.
@@ -23,7 +46,7 @@ std::optional<DesignedController> certified_narrowest(const Config& config, doub
   // refined cells at the goal's edges lets narrower goals be entered at all.
   fo.synthesis.ring_margin *= 0.25;
   const std::optional<Range> narrowest = narrowest_invariant_goal(model, target, fo, measure);
-  if (!narrowest) return std::nullopt;
+  if (!narrowest) return designed(config, target, measure, verify);
   VerifyOptions quick = verify;
   quick.search = false;
   const double size = measure_of(*narrowest, target, measure);
@@ -40,7 +63,7 @@ std::optional<DesignedController> certified_narrowest(const Config& config, doub
       return c;
     }
   }
-  return std::nullopt;
+  return designed(config, target, measure, verify);
 }
 
 }  // namespace

@@ -334,12 +334,31 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
   return report;
 }
 
-double fall_free_scale(const Config& config, const ControllerTable& table, double target, const VerifyOptions& options,
+bool proved_fall_free(const Config& config, const ControllerTable& table, const VerifyOptions& options) {
+  require_subnormals();
+  const int n = options.cells > 0 ? options.cells : config.verify_cells;
+  if (n < 1 || n > kMaxCells) {
+    throw InputError("verify: --cells " + std::to_string(n) + " must lie in [1, " + std::to_string(kMaxCells) + "]");
+  }
+  const Config checked = with_input_rounding(config, table);
+  ClosedLoopOptions loop_options = options.closed_loop;
+  loop_options.threads = 1;
+  loop_options.deadline = options.deadline;
+  const ClosedLoop closed_loop(checked, table, loop_options);
+  const std::vector<double> bounds = CellGrid::uniform(0.0, config.limits.speed_max, n).bounds();
+  // From both ends in: at a scale too large, the speeds near 0 and near
+  // speed_max fail first, and the first failure decides.
+  for (int k = 0; k < n; ++k) {
+    const std::size_t i = static_cast<std::size_t>(k % 2 == 0 ? k / 2 : n - 1 - k / 2);
+    const CellEnclosure e = closed_loop.enclose(bounds[i], bounds[i + 1]);
+    if (!e.fall_free || !(e.next_lo >= 0.0 && e.next_hi <= config.limits.speed_max)) return false;
+  }
+  return true;
+}
+
+double fall_free_scale(const Config& config, const ControllerTable& table, const VerifyOptions& options,
                        double scale_max, int halvings, double first) {
-  VerifyOptions quick = options;
-  quick.search = false;
-  if (quick.cells <= 0) quick.cells = config.verify_cells;
-  const auto holds = [&](double s) { return verify(scaled(config, s), table, target, quick).certified; };
+  const auto holds = [&](double s) { return proved_fall_free(scaled(config, s), table, options); };
   first = std::clamp(first, 1.0, scale_max);
   double proved = 1.0, open = scale_max;
   if (holds(first)) {

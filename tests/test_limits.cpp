@@ -35,6 +35,29 @@ TEST(Limits, BracketsTheNarrowestGoalSetWithinTenPercent) {
   EXPECT_TRUE(j.contains("assumptions"));
 }
 
+// Near speed_max (ranger-paper 2.55 of 2.557 rad/s) the fine engine finds no
+// goal to certify; the upper bounds then come from the design's own
+// certified controllers, which re-verify, and still lie above the proved
+// lower bounds.
+TEST(Limits, NearTopSpeedTheUpperBoundComesFromTheDesign) {
+  const Config c = testing::paper_config();
+  const double target = 2.55;
+  ASSERT_LT(target, c.limits.speed_max);
+  const TargetLimits t = limits(c, {target}).targets[0];
+  ASSERT_TRUE(t.width_upper() && t.radius_upper());
+  ASSERT_TRUE(t.width_bound && t.radius_bound);
+  EXPECT_LE(t.width_bound->bound, *t.width_upper());
+  EXPECT_LE(t.radius_bound->bound, *t.radius_upper());
+  for (const auto* controller : {&t.narrowest, &t.centred}) {
+    ASSERT_TRUE(*controller && (*controller)->table);
+    const VerifyReport again = verify(c, *(*controller)->table, target);
+    EXPECT_TRUE(again.certified);
+    ASSERT_TRUE(again.goal_set.has_value());
+    EXPECT_LE((*again.goal_set)[0], target);
+    EXPECT_GE((*again.goal_set)[1], target);
+  }
+}
+
 TEST(Limits, RejectsATargetOutsideTheSpeedRange) {
   const Config c = load_config(testing::source_path("grids/ranger-code.yaml"));
   EXPECT_THROW(limits(c, {9.0}), InputError);

@@ -126,6 +126,44 @@ TEST(Verify, ConservativeSetupIsCertified) {
   EXPECT_EQ(r.viable_set[0][1], c.limits.speed_max);
 }
 
+// The fall-free proof beyond D agrees with the verifier where it says yes,
+// and tries to break it: at each scale it proves, 2*10^5 random true speeds
+// and disturbances of that scale x D step in double without a fall and stay
+// in [0, speed_max]; at some scale it must say no (the table is not safe for
+// any D), and the verifier does not certify there either. fall_free_scale
+// returns a scale it proves.
+TEST(Verify, FallFreeBeyondDIsProvedOnlyWhereNoStepFalls) {
+  const Config c = conservative_config();
+  const double target = c.targets[1];
+  const ControllerTable table = deadbeat_table(c, target, 0.25, 40);
+  bool refused = false;
+  for (const double scale : {1.0, 2.0, 4.0, 8.0, 16.0, 32.0}) {
+    const Config big = scaled(c, scale);
+    const bool proved = proved_fall_free(big, table, quick(1000));
+    if (!proved) {
+      refused = true;
+      EXPECT_FALSE(verify(big, table, target, quick(1000)).certified) << scale;
+      continue;
+    }
+    EXPECT_TRUE(verify(big, table, target, quick(1000)).certified) << scale;
+    std::mt19937_64 rng(static_cast<std::uint64_t>(scale * 100));
+    std::uniform_real_distribution<double> unit(-1.0, 1.0), speed(0.0, c.limits.speed_max);
+    const Disturbance& d = big.disturbance;
+    for (int i = 0; i < 200000; ++i) {
+      const DisturbanceSample<double> x{d.leg_length * unit(rng), d.push_off * unit(rng), d.step_angle * unit(rng),
+                                        d.speed * unit(rng)};
+      const double w = speed(rng);
+      const Step<double> s = closed_loop_step(table, c.walker, w, x);
+      ASSERT_FALSE(first_failure(s)) << "scale " << scale << " speed " << w;
+      ASSERT_LE(s.speed_next, c.limits.speed_max) << "scale " << scale << " speed " << w;
+    }
+  }
+  EXPECT_TRUE(refused) << "no scale refused: the check cannot fail";
+  const double s = fall_free_scale(c, table, quick(1000), 32.0, 6);
+  EXPECT_GE(s, 1.0);
+  EXPECT_TRUE(proved_fall_free(scaled(c, s), table, quick(1000)));
+}
+
 // Soundness of the cell enclosures: random true speeds in a cell and random
 // disturbances in D never leave the next-speed enclosure, and never fall in
 // a cell proved fall-free.

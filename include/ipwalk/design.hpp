@@ -68,7 +68,7 @@ struct DesignOptions {
   double safe_scale_cost = 0.10;
   /// Also find, per certified controller, the largest scale of D at which its
   /// table is still proved fall-free (fall_free_scale, up to this; 0: not).
-  double fall_free_scale_max = 4.0;
+  double fall_free_scale_max = 2.0;
   int threads = 0;    ///< 0 = all cores; the result does not depend on it
   VerifyOptions verify;  ///< cells default to config.verify_cells
   /// Seconds in all (0: none). Past it no certificate is finished: the

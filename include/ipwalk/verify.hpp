@@ -114,16 +114,22 @@ Config with_input_rounding(const Config& config, const ControllerTable& table);
 VerifyReport verify(const Config& config, const ControllerTable& table, double target,
                     const VerifyOptions& options = {});
 
+/// Whether every true speed of [0, speed_max] is proved to step fall-free
+/// into [0, speed_max] under the config's D (so that [0, speed_max] is
+/// viable): the verifier's uniform cells (options.cells, default the
+/// config's) and closed loop, one thread, stopping at the first cell not
+/// proved. A true answer is what VerifyReport::certified says of the
+/// viable set; false may also mean "not proved" (its refined cells at the
+/// goal's edges are not tried).
+bool proved_fall_free(const Config& config, const ControllerTable& table, const VerifyOptions& options = {});
+
 /// A margin beyond D: the largest scale S in [1, scale_max] found by
-/// bisection (`halvings` of the bracket) at which `table` is still proved
-/// fall-free and viable over all of [0, speed_max] under S x D
-/// (VerifyReport::certified of scaled(config, S); its goal set aside). The
-/// scale `first` is tried first (the design's safe scale: when it holds, the
-/// answer is at least it). The table is proved so at the scale returned; 0 if
-/// not even at S = 1.
-double fall_free_scale(const Config& config, const ControllerTable& table, double target,
-                       const VerifyOptions& options = {}, double scale_max = 4.0, int halvings = 7,
-                       double first = 1.0);
+/// bisection (`halvings` of the bracket) at which `table` is still
+/// proved_fall_free under S x D. The scale `first` is tried first (the
+/// design's safe scale: when it holds, the answer is at least it). The
+/// table is proved so at the scale returned; 0 if not even at S = 1.
+double fall_free_scale(const Config& config, const ControllerTable& table, const VerifyOptions& options = {},
+                       double scale_max = 2.0, int halvings = 5, double first = 1.0);
 
 nlohmann::json to_json(const VerifyReport& report);
 
