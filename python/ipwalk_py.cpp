@@ -3,6 +3,7 @@
 // library's to_json functions), converted to Python objects; long calls run
 // without the GIL. The Python package `ipwalk` (python/ipwalk/__init__.py)
 // wraps these with numpy broadcasting and file-or-table arguments.
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -233,13 +234,27 @@ void bind_design(py::module_& m) {
   m.def(
       "design",
       [](const PyConfig& c, const std::vector<double>& targets, std::optional<int> max_steps,
-         std::optional<int> max_nodes, bool certify_front, bool steps_bound, int threads) {
+         std::optional<int> max_nodes, bool certify_front, bool steps_bound, int threads, const std::string& objective,
+         std::optional<double> safe_scale, std::optional<double> max_slope_push_off,
+         std::optional<double> max_slope_step_angle) {
         DesignOptions o;
         o.max_steps = max_steps;
         o.max_nodes = max_nodes;
         o.certify_front = certify_front;
         o.steps_bound = steps_bound;
         o.threads = threads;
+        if (objective != "radius" && objective != "width") {
+          throw InputError("design: objective must be 'radius' or 'width', got '" + objective + "'");
+        }
+        o.objective = objective == "width" ? GoalMeasure::width : GoalMeasure::radius;
+        o.safe_scale = safe_scale;
+        for (const auto& [name, limit] : {std::pair{"max_slope_push_off", max_slope_push_off},
+                                          std::pair{"max_slope_step_angle", max_slope_step_angle}}) {
+          if (limit && !(*limit > 0.0 && std::isfinite(*limit))) {
+            throw InputError(std::string("design: ") + name + " must be a positive number, got " + std::to_string(*limit));
+          }
+        }
+        o.max_slope = SlopeLimits{max_slope_push_off, max_slope_step_angle};
         return released([&] {
           const DesignReport report = design(c.config, targets, o);
           nlohmann::json exports = nlohmann::json::array();
@@ -251,8 +266,10 @@ void bind_design(py::module_& m) {
       },
       py::arg("config"), py::arg("targets") = std::vector<double>{}, py::arg("max_steps") = 3,
       py::arg("max_nodes") = py::none(), py::arg("certify_front") = false, py::arg("steps_bound") = false,
-      py::arg("threads") = 0,
-      "`ipwalk design`: {\"report\": report.json, \"exports\": [each <name>.json]} (max_steps=None: any finite count).");
+      py::arg("threads") = 0, py::arg("objective") = "radius", py::arg("safe_scale") = py::none(),
+      py::arg("max_slope_push_off") = py::none(), py::arg("max_slope_step_angle") = py::none(),
+      "`ipwalk design`: {\"report\": report.json, \"exports\": [each <name>.json]} (max_steps=None: any finite "
+      "count; safe_scale=None: auto).");
   m.def(
       "limits",
       [](const PyConfig& c, const std::vector<double>& targets, int steps, int threads) {

@@ -227,11 +227,21 @@ def paper_check(config, table, target=None):
     return _ipwalk.paper_check(config, as_table(table, config, target), target)
 
 
-def design(config, targets=(), max_steps=3, max_nodes=None, certify_front=False, steps_bound=False, threads=0):
+def design(config, targets=(), max_steps=3, max_nodes=None, certify_front=False, steps_bound=False, threads=0,
+           objective="radius", safe_scale="auto", max_slope_push_off=None, max_slope_step_angle=None):
     """``ipwalk design``: {"report": report.json, "exports": [each exported <name>.json]}.
-    max_steps=None: the narrowest goal set with any finite worst-case step count;
-    steps_bound=True: also the proved bound for each design's worst-case steps (``--steps-bound``)."""
-    return _ipwalk.design(_config(config), list(targets), max_steps, max_nodes, certify_front, steps_bound, threads)
+    max_steps=None: the smallest goal set with any finite worst-case step count;
+    steps_bound=True: also the proved width bound for each design's worst-case steps (``--steps-bound``);
+    objective: "radius" (about the target, the default) or "width" (``--objective``);
+    safe_scale: "auto" or a number S >= 1, the table also proved fall-free under S x D (``--safe-scale``);
+    max_slope_push_off (kg m/s per rad/s), max_slope_step_angle (rad per rad/s): slope limits
+    (``--max-slope-push-off``, ``--max-slope-step-angle``; None: none). docs/controllers.md."""
+    if isinstance(safe_scale, str):
+        if safe_scale != "auto":
+            raise InputError(f"design: safe_scale must be 'auto' or a number >= 1, got {safe_scale!r}")
+        safe_scale = None
+    return _ipwalk.design(_config(config), list(targets), max_steps, max_nodes, certify_front, steps_bound, threads,
+                          objective, safe_scale, max_slope_push_off, max_slope_step_angle)
 
 
 def limits(config, targets=(), steps=0, threads=0):

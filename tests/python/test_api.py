@@ -29,6 +29,21 @@ def test_verify_takes_a_design_export_with_its_target():
     assert ipwalk.paper_check(CONFIG, exported)["target"] == exported["target"]
 
 
+def test_design_takes_the_clis_objective_safe_scale_and_slope_limits(tmp_path):
+    ours = ipwalk.design(CONFIG, targets=[MEDIUM], objective="width", safe_scale=1.0, max_slope_push_off=50.0,
+                         max_slope_step_angle=2.0)["exports"][0]
+    run_cli("design", CONFIG, "--target", str(MEDIUM), "--objective", "width", "--safe-scale", "1",
+            "--max-slope-push-off", "50", "--max-slope-step-angle", "2", "--out", str(tmp_path))
+    cli = read_json(str(tmp_path / (ours["name"] + ".json")))
+    assert ours["safe_scale"] == cli["safe_scale"] == 1.0
+    assert ours["p"] == cli["p"] and ours["omega"] == cli["omega"]
+    assert ours["steepest_slope"]["push_off"] <= 50.0 and ours["steepest_slope"]["step_angle"] <= 2.0
+    assert ours["certificate"]["certified"]
+    for bad in (dict(objective="narrow"), dict(safe_scale="big"), dict(safe_scale=0.5), dict(max_slope_push_off=-1.0)):
+        with pytest.raises(ipwalk.InputError):
+            ipwalk.design(CONFIG, targets=[MEDIUM], **bad)
+
+
 def test_tables_as_arrays_lists_and_dicts_of_arrays():
     t = ipwalk.read_table(CONSTANT)
     rows = np.column_stack([t.omega, t.p, t.phi])
