@@ -475,6 +475,10 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
                     " x D but proved fall-free only up to " + fixed(*c.fall_free_scale, 2) + " x D";
         }
       }
+      if (c.float_table && c.float_certificate && c.float_certificate->certified) {
+        // The float header's own margin: the safe scale, or as far as it holds below.
+        c.float_fall_free_scale = fall_free_scale(config, *c.float_table, verify_options, c.safe_scale, 4, c.safe_scale);
+      }
     } else if (job < 2 * n) {
       if (options.steps_radius_bound && !c.steps_radius_bound) {
         c.steps_radius_bound = steps_radius_lower_bound(config, c.target, steps, steps_options);
@@ -511,6 +515,7 @@ nlohmann::json float_json(const DesignedController& c) {
           {"goal_set", range_json(r.goal_set)},
           {"max_steps_to_goal", r.max_steps_to_goal ? nlohmann::json(*r.max_steps_to_goal) : nlohmann::json()},
           {"speed_error_with_input_rounding", r.disturbance.speed},
+          {"fall_free_scale", c.float_fall_free_scale ? nlohmann::json(*c.float_fall_free_scale) : nlohmann::json()},
           {"rounding_bound", interpolation_rounding(1.0, Arithmetic::binary32)}};
 }
 

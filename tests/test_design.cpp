@@ -146,6 +146,10 @@ TEST(Design, ASafeScaleIsProvedAndTheDesignWithoutOneLacksIt) {
   const VerifyReport at_scale = verify(scaled(c, scale), *safe.table, target);
   EXPECT_TRUE(at_scale.certified) << "not proved fall-free under " << scale << " x D";
   EXPECT_FALSE(verify(scaled(c, scale), *plain.table, target).certified);
+  // The float header's table too, as a float robot evaluates it.
+  ASSERT_TRUE(safe.float_table && safe.float_fall_free_scale);
+  EXPECT_EQ(*safe.float_fall_free_scale, scale);
+  EXPECT_TRUE(verify(scaled(c, scale), *safe.float_table, target).certified);
   EXPECT_LT(*plain.fall_free_scale, scale);
   const Range goal = *safe.certificate.goal_set;
   EXPECT_LE(goal[0], target);

@@ -554,7 +554,8 @@ std::string exact(double x) {
 /// worst-case steps, speed range and the box D the certificate holds for.
 /// `r`: the certificate of the header's own arithmetic (the float one for the float header).
 std::vector<std::pair<std::string, std::string>> header_defines(const DesignedController& c, const VerifyReport& r,
-                                                                const Config& config) {
+                                                                const Config& config,
+                                                                const std::optional<double>& fall_free_scale) {
   const Disturbance& d = config.disturbance;
   const bool certified = c.table && r.certified && r.max_steps_to_goal.has_value();
   std::vector<std::pair<std::string, std::string>> out = {
@@ -572,6 +573,8 @@ std::vector<std::pair<std::string, std::string>> header_defines(const DesignedCo
     out.push_back({"GOAL_SET_HI", exact((*r.goal_set)[1])});
   }
   if (r.max_steps_to_goal) out.push_back({"MAX_STEPS_TO_GOAL", std::to_string(*r.max_steps_to_goal)});
+  // Proved fall-free (every speed kept in [SPEED_MIN, SPEED_MAX]) under this many times D.
+  if (certified && fall_free_scale && *fall_free_scale >= 1.0) out.push_back({"FALL_FREE_SCALE", exact(*fall_free_scale)});
   return out;
 }
 
@@ -583,11 +586,11 @@ void write_headers(const DesignedController& c, const Config& config, const Args
            " by ipwalk in " + arithmetic + " over the disturbance box of " + a.config_path;
   };
   write_text(stem + ".h", table_to_c_header(*c.table, c_symbol(c.name), comment(c.certificate, "double"),
-                                            header_defines(c, c.certificate, config)));
+                                            header_defines(c, c.certificate, config, c.fall_free_scale)));
   if (c.float_table && c.float_certificate) {
     write_text(stem + "-float.h",
                table_to_c_header(*c.float_table, c_symbol(c.name + "_f32"), comment(*c.float_certificate, "float"),
-                                 header_defines(c, *c.float_certificate, config)));
+                                 header_defines(c, *c.float_certificate, config, c.float_fall_free_scale)));
   }
 }
 

@@ -113,6 +113,9 @@ struct DesignedController {
   /// certificate in binary32 (the float header's).
   std::optional<ControllerTable> float_table;
   std::optional<VerifyReport> float_certificate;
+  /// The float table proved fall-free and viable under this many times D
+  /// (safe_scale where it holds there; none if its certificate failed).
+  std::optional<double> float_fall_free_scale;
   /// The safe scale the table was designed for (DesignOptions::safe_scale
   /// or the one auto chose; 1 where none could be kept).
   double safe_scale = 1.0;
