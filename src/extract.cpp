@@ -94,6 +94,9 @@ class Extractor {
   /// cut into intervals no wider than half a piece, each checked with its
   /// commands at both ends and in the middle.
   bool ramp_serves(double y_lo, double y_hi, const Control<double>& a, const Control<double>& b) const {
+    // A ramp wider than the speed range fits no table (and would be cut
+    // into ever more parts: a slope limit of 1e-6).
+    if (!(y_hi - y_lo <= m_.config().limits.speed_max)) return false;
     const double piece = s_.pieces().front().hi - s_.pieces().front().lo;
     const int parts = std::max(1, static_cast<int>(std::ceil(2.0 * (y_hi - y_lo) / piece)));
     const auto mix = [&](double f) {
@@ -267,7 +270,14 @@ std::optional<ExtractedTable> extract_table(const Synthesis& synthesis, const Le
   Extractor x(synthesis, levels);
   ExtractedTable out{ControllerTable({0.0, 1.0}, {0.0, 0.0}, {0.0, 0.0}), 0, 0, 0};
   const std::vector<int> held = options.slopes.any() ? std::vector<int>(pieces.size(), 0) : held_pieces(synthesis, options);
-  const std::vector<Run> runs = greedy_runs(synthesis, x, held, blend, options.slopes, out);
+  std::vector<Run> runs = greedy_runs(synthesis, x, held, blend, options.slopes, out);
+  const double smax = model.config().limits.speed_max;
+  if (std::any_of(runs.begin(), runs.end(), [&](const Run& r) { return !(r.ramp <= smax); })) {
+    // A ramp wider than the speed range: no table keeps the slopes. The
+    // closest table, with the usual blends, is built and refused.
+    out.slopes_kept = false;
+    for (Run& r : runs) r.ramp = blend;
+  }
   out.runs = static_cast<int>(runs.size());
   Nodes nodes = run_nodes(synthesis, x, runs, held);
   if (static_cast<int>(nodes.y.size()) > options.max_nodes) return std::nullopt;

@@ -419,7 +419,8 @@ TEST(Cli, SizesAreBoundedAndOutputsCheckedFirst) {
   const std::string config = src("grids/ranger-paper.yaml"), table = src("grids/constant-p6-phi0.3.csv");
   CommandResult r = run("verify " + config + " " + table + " --target 1.2 --cells 1000000000");
   EXPECT_EQ(r.code, 2) << r.output;
-  EXPECT_NE(r.output.find("--cells 1000000000"), std::string::npos) << r.output;
+  // Named with its value and its range (the help shows the same range).
+  EXPECT_NE(r.output.find("--cells: Value 1000000000 not in range 1 to 100000"), std::string::npos) << r.output;
   r = run("simulate " + config + " " + table + " --runs 1000000000 --steps 1");
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_NE(r.output.find("--runs 1000000000"), std::string::npos) << r.output;

@@ -203,6 +203,12 @@ TEST(Design, SlopeLimitsAreKeptByTheCertifiedTable) {
     EXPECT_TRUE(verify(c, *d.table, target).certified) << target;
     EXPECT_EQ(summary_json(d)["steepest_slope"]["push_off"].get<double>(), d.table->steepest().push_off);
   }
+  // Limits no table can keep (ramps wider than the speed range) are said at
+  // once, not searched for ever.
+  limited.max_slope = SlopeLimits{1e-6, 1e-6};
+  const DesignedController none = design(c, {c.targets[1]}, limited).controllers[0];
+  EXPECT_FALSE(none.table.has_value());
+  EXPECT_NE(none.note.find("slope limits"), std::string::npos) << none.note;
 }
 
 TEST(Design, ResultDoesNotDependOnThreadCount) {

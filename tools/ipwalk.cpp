@@ -163,6 +163,14 @@ std::optional<GoalBound> best_radius_bound(const DesignedController& c) {
   return b;
 }
 
+/// A scale of D: two decimals, more where they would hide it (1.0001).
+std::string scale_text(double scale) {
+  if (fixed(scale, 2) == fixed(scale, 6)) return fixed(scale, 2);
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", scale);
+  return buf;
+}
+
 void print_design(const DesignReport& report, GoalMeasure measure, std::ostream& out) {
   out << "| controller | target (rad/s) | certified | goal set (rad/s) | radius | proved radius >= | within its steps >= | "
          "ratio | width | steady speed, mean [5-95 %] | safe scale | fall-free up to | worst-case steps | nodes | seconds |\n"
@@ -181,8 +189,8 @@ void print_design(const DesignReport& report, GoalMeasure measure, std::ostream&
         << (c.steps_radius_bound ? bound_text(c.steps_radius_bound->goal) : std::string("-")) << " | "
         << (goal ? ratio_text(radius, best_radius_bound(c)) : std::string("-")) << " | "
         << value(goal ? (*r.goal_set)[1] - (*r.goal_set)[0] : 0.0) << " | " << steady << " | "
-        << (c.table ? fixed(c.safe_scale, 2) : std::string("-")) << " | "
-        << (c.fall_free_scale ? fixed(*c.fall_free_scale, 2) + " x D" : std::string("-")) << " | "
+        << (c.table ? scale_text(c.safe_scale) : std::string("-")) << " | "
+        << (c.fall_free_scale ? scale_text(*c.fall_free_scale) + " x D" : std::string("-")) << " | "
         << (c.table ? steps_text(r.max_steps_to_goal) : std::string("-")) << " | "
         << (c.table ? std::to_string(c.table->size()) : std::string("-")) << " | " << fixed(c.seconds, 3) << " |\n";
   }
@@ -968,7 +976,8 @@ void add_table_commands(CLI::App& app, const OptionKit& k, Commands& c) {
   c.verify->add_option("--target", k.a.target,
                          "target speed w*, rad/s (for .mat: also picks the nearest column; default: the target a "
                          "design .json carries)");
-  c.verify->add_option("--cells", k.a.cells, "true-speed cells (default: the config's verify.cells)")->check(k.positive);
+  c.verify->add_option("--cells", k.a.cells, "true-speed cells (default: the config's verify.cells)")
+      ->check(CLI::Range(1, kMaxCells));
   c.verify->add_option("--seed", k.a.verify.seed, "seed of the counterexample search")->check(k.seed);
   c.verify->add_option("--threads", k.a.verify.threads, "threads (0 = all cores)")->check(k.threads);
   c.verify->add_option("--json", k.a.json_path, "write the report as JSON");
