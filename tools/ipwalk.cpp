@@ -165,7 +165,7 @@ std::optional<GoalBound> best_radius_bound(const DesignedController& c) {
 
 /// A scale of D: two decimals, more where they would hide it (1.0001).
 std::string scale_text(double scale) {
-  if (fixed(scale, 2) == fixed(scale, 6)) return fixed(scale, 2);
+  if (std::abs(100.0 * scale - std::round(100.0 * scale)) < 1e-6) return fixed(scale, 2);
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.6g", scale);
   return buf;
