@@ -377,6 +377,41 @@ DesignedController design_with_margin(const Config& config, const std::vector<Wi
   return plain;
 }
 
+/// The options' checks that need no config, and the safe scales other
+/// than 1 that the design tries (DesignOptions::safe_scale, safe_scales).
+std::vector<double> checked_safe_scales(const DesignOptions& options) {
+  if (options.max_steps && *options.max_steps < 1) {
+    throw InputError("design: --max-steps must be at least 1 (or 'none'), got " + std::to_string(*options.max_steps));
+  }
+  if (options.max_nodes && *options.max_nodes < 4) {
+    throw InputError("design: --max-nodes must be at least 4, got " + std::to_string(*options.max_nodes));
+  }
+  std::vector<double> scales = options.safe_scale ? std::vector<double>{*options.safe_scale} : options.safe_scales;
+  for (double s : scales) {
+    if (!(s >= 1.0 && s <= 100.0)) throw InputError("design: --safe-scale must lie in [1, 100], got " + fixed(s, 6));
+  }
+  std::erase(scales, 1.0);
+  return scales;
+}
+
+/// A certified controller's proved margins beyond D: the largest scale its
+/// table is fall-free at (a note if below its safe scale), and its float
+/// table's, at the safe scale or as far as it holds below.
+void prove_margins(const Config& config, const DesignOptions& options, const VerifyOptions& verify_options,
+                   DesignedController& c) {
+  if (options.fall_free_scale_max > 1.0 || c.safe_scale > 1.0) {
+    c.fall_free_scale = fall_free_scale(config, *c.table, verify_options,
+                                        std::max(options.fall_free_scale_max, c.safe_scale), 5, c.safe_scale);
+    if (*c.fall_free_scale < c.safe_scale) {
+      c.note += std::string(c.note.empty() ? "" : "; ") + "designed for " + fixed(c.safe_scale, 2) +
+                " x D but proved fall-free only up to " + fixed(*c.fall_free_scale, 2) + " x D";
+    }
+  }
+  if (c.float_table && c.float_certificate && c.float_certificate->certified) {
+    c.float_fall_free_scale = fall_free_scale(config, *c.float_table, verify_options, c.safe_scale, 4, c.safe_scale);
+  }
+}
+
 }  // namespace
 
 std::vector<double> checked_targets(const Config& config, const std::vector<double>& targets, const std::string& command) {
@@ -404,21 +439,11 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
   if (std::set<double>(targets.begin(), targets.end()).size() != targets.size()) {
     throw InputError("design: a target is given twice (every controller needs its own file name)");
   }
-  if (options.max_steps && *options.max_steps < 1) {
-    throw InputError("design: --max-steps must be at least 1 (or 'none'), got " + std::to_string(*options.max_steps));
-  }
-  if (options.max_nodes && *options.max_nodes < 4) {
-    throw InputError("design: --max-nodes must be at least 4, got " + std::to_string(*options.max_nodes));
-  }
+  const std::vector<double> scales = checked_safe_scales(options);
   VerifyOptions verify_options = options.verify;
   verify_options.deadline = std::min(verify_options.deadline, Deadline(options.time_limit, "design").when());
   if (verify_options.cells <= 0) verify_options.cells = config.verify_cells;
   // The engines: without margin first, then one per safe scale tried.
-  std::vector<double> scales = options.safe_scale ? std::vector<double>{*options.safe_scale} : options.safe_scales;
-  for (double s : scales) {
-    if (!(s >= 1.0 && s <= 100.0)) throw InputError("design: --safe-scale must lie in [1, 100], got " + fixed(s, 6));
-  }
-  std::erase(scales, 1.0);
   std::vector<WindowModel> models = {design_model(config, design_resolution(config))};
   for (double s : scales) models.push_back(design_model(config, design_resolution(config), s));
   DesignReport report;
@@ -467,18 +492,7 @@ DesignReport design(const Config& config, const std::vector<double>& targets_in,
     if (!c.certified()) return;
     const int steps = *c.certificate.max_steps_to_goal;
     if (job < n) {
-      if (options.fall_free_scale_max > 1.0 || c.safe_scale > 1.0) {
-        c.fall_free_scale = fall_free_scale(config, *c.table, verify_options,
-                                            std::max(options.fall_free_scale_max, c.safe_scale), 5, c.safe_scale);
-        if (*c.fall_free_scale < c.safe_scale) {
-          c.note += std::string(c.note.empty() ? "" : "; ") + "designed for " + fixed(c.safe_scale, 2) +
-                    " x D but proved fall-free only up to " + fixed(*c.fall_free_scale, 2) + " x D";
-        }
-      }
-      if (c.float_table && c.float_certificate && c.float_certificate->certified) {
-        // The float header's own margin: the safe scale, or as far as it holds below.
-        c.float_fall_free_scale = fall_free_scale(config, *c.float_table, verify_options, c.safe_scale, 4, c.safe_scale);
-      }
+      prove_margins(config, options, verify_options, c);
     } else if (job < 2 * n) {
       if (options.steps_radius_bound && !c.steps_radius_bound) {
         c.steps_radius_bound = steps_radius_lower_bound(config, c.target, steps, steps_options);
