@@ -174,6 +174,13 @@ Family design_family(const Config& config, std::vector<double> targets, const Fa
       // The argument does not apply: the member becomes its sampled table, proved as it is.
       c.table = sampled;
       c.certificate = verify(widened, sampled, c.target, direct);
+      // Its margin beyond D proved again, of the table it now is.
+      if (c.fall_free_scale) {
+        c.fall_free_scale = c.certificate.certified
+                                ? std::optional<double>(fall_free_scale(config, sampled, direct, std::max(2.0, c.safe_scale),
+                                                                        5, c.safe_scale))
+                                : std::nullopt;
+      }
       error = 0.0;
     }
     f.resampling_error = std::max(f.resampling_error, error + rounding);

@@ -31,6 +31,9 @@ nlohmann::json member_json(const FamilyMember& m) {
                       {"goal_set", r.goal_set ? nlohmann::json(*r.goal_set) : nlohmann::json()},
                       {"max_steps_to_goal", optional_json(r.max_steps_to_goal)},
                       {"viable_set", r.viable_set},
+                      {"safe_scale", m.design.safe_scale},
+                      // Proved of the member under S x D' (D widened) or, resampled, of that table under S x D.
+                      {"fall_free_scale", m.design.fall_free_scale ? nlohmann::json(*m.design.fall_free_scale) : nlohmann::json()},
                       {"nodes", m.design.table ? nlohmann::json(m.design.table->size()) : nlohmann::json()},
                       {"table", m.design.table ? table_to_json(*m.design.table) : nlohmann::json()},
                       {"seconds", m.design.seconds}};

@@ -65,6 +65,22 @@ TEST(Family, EveryMemberCertifiedAndEverySwitchProved) {
   EXPECT_GT(f.designed_under.push_off, f.config.disturbance.push_off);
 }
 
+// Each member's margin beyond D holds for the table a robot runs (the
+// sampled one): proved fall-free under its fall_free_scale x D directly, and
+// the JSON says so.
+TEST(Family, EveryMembersMarginHoldsForItsSampledTable) {
+  const Family& f = small_family();
+  const nlohmann::json j = to_json(f);
+  for (std::size_t i = 0; i < f.members.size(); ++i) {
+    const DesignedController& d = f.members[i].design;
+    ASSERT_TRUE(d.fall_free_scale.has_value()) << d.name;
+    EXPECT_GE(*d.fall_free_scale, d.safe_scale) << d.name;
+    EXPECT_TRUE(proved_fall_free(scaled(f.config, *d.fall_free_scale), f.members[i].sampled)) << d.name;
+    EXPECT_EQ(j["members"][i]["fall_free_scale"].get<double>(), *d.fall_free_scale);
+    EXPECT_EQ(j["members"][i]["safe_scale"].get<double>(), d.safe_scale);
+  }
+}
+
 /// Worst-case steps from the cells meeting `from` into the goal cells of
 /// `r`, by forward set iteration (no value function): the reachable cells
 /// after t steps, until every one lies in the goal. nullopt: not in 200 steps

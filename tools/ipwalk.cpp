@@ -728,15 +728,17 @@ void print_matrix(const Family& f, std::ostream& out) {
 }
 
 void print_family(const Family& f, std::ostream& out) {
-  out << "| member | target (rad/s) | certified | goal set (rad/s) | width | worst-case steps | nodes | seconds |\n"
-      << "|---|---|---|---|---|---|---|---|\n";
+  out << "| member | target (rad/s) | certified | goal set (rad/s) | width | worst-case steps | fall-free up to | nodes | "
+         "seconds |\n"
+      << "|---|---|---|---|---|---|---|---|---|\n";
   for (std::size_t j = 0; j < f.members.size(); ++j) {
     const DesignedController& c = f.members[j].design;
     const std::optional<Range>& g = c.certificate.goal_set;
     out << "| " << j << " " << c.name << " | " << fixed(c.target) << " | " << (c.certified() ? "yes" : "NO") << " | "
         << (g ? "[" + fixed((*g)[0]) + ", " + fixed((*g)[1]) + "]" : std::string("none")) << " | "
         << (g ? fixed((*g)[1] - (*g)[0]) : std::string("-")) << " | " << steps_text(c.certificate.max_steps_to_goal)
-        << " | " << (c.table ? std::to_string(c.table->size()) : std::string("-")) << " | " << fixed(c.seconds, 3)
+        << " | " << (c.fall_free_scale ? scale_text(*c.fall_free_scale) + " x D" : std::string("-")) << " | "
+        << (c.table ? std::to_string(c.table->size()) : std::string("-")) << " | " << fixed(c.seconds, 3)
         << " |\n";
   }
   print_matrix(f, out);
