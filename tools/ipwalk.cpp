@@ -171,6 +171,13 @@ std::string scale_text(double scale) {
   return buf;
 }
 
+/// A proved scale (a bisection's lower end), rounded down to what is shown:
+/// the asked scale itself where it is that (1.0001), else two decimals.
+std::string proved_scale_text(double scale) {
+  const double shown = std::floor(100.0 * scale + 1e-9) / 100.0;
+  return scale - shown < 1e-9 || scale < 1.01 ? scale_text(scale) : fixed(shown, 2);
+}
+
 void print_design(const DesignReport& report, GoalMeasure measure, std::ostream& out) {
   out << "| controller | target (rad/s) | certified | goal set (rad/s) | radius | proved radius >= | within its steps >= | "
          "ratio | width | steady speed, mean [5-95 %] | safe scale | fall-free up to | worst-case steps | nodes | seconds |\n"
@@ -190,7 +197,7 @@ void print_design(const DesignReport& report, GoalMeasure measure, std::ostream&
         << (goal ? ratio_text(radius, best_radius_bound(c)) : std::string("-")) << " | "
         << value(goal ? (*r.goal_set)[1] - (*r.goal_set)[0] : 0.0) << " | " << steady << " | "
         << (c.table ? scale_text(c.safe_scale) : std::string("-")) << " | "
-        << (c.fall_free_scale ? scale_text(*c.fall_free_scale) + " x D" : std::string("-")) << " | "
+        << (c.fall_free_scale ? proved_scale_text(*c.fall_free_scale) + " x D" : std::string("-")) << " | "
         << (c.table ? steps_text(r.max_steps_to_goal) : std::string("-")) << " | "
         << (c.table ? std::to_string(c.table->size()) : std::string("-")) << " | " << fixed(c.seconds, 3) << " |\n";
   }
@@ -708,7 +715,7 @@ int run_design(const Config& config, Args a) {
   for (const DesignedController& c : report.controllers) {
     if (c.timed_out && !c.certified()) std::cout << "TIME LIMIT reached: " << c.name << " is not certified (unknown)\n";
   }
-  std::cout << "wrote " << written << " controllers (.csv, .json, .h) and report.json to " << a.out_dir << "\n";
+  std::cout << "wrote " << written << " controllers (.csv, .json, .h, -float.h) and report.json to " << a.out_dir << "\n";
   const bool all = std::all_of(report.controllers.begin(), report.controllers.end(),
                                [](const DesignedController& c) { return c.certified(); });
   return all ? 0 : 1;
@@ -737,7 +744,7 @@ void print_family(const Family& f, std::ostream& out) {
     out << "| " << j << " " << c.name << " | " << fixed(c.target) << " | " << (c.certified() ? "yes" : "NO") << " | "
         << (g ? "[" + fixed((*g)[0]) + ", " + fixed((*g)[1]) + "]" : std::string("none")) << " | "
         << (g ? fixed((*g)[1] - (*g)[0]) : std::string("-")) << " | " << steps_text(c.certificate.max_steps_to_goal)
-        << " | " << (c.fall_free_scale ? scale_text(*c.fall_free_scale) + " x D" : std::string("-")) << " | "
+        << " | " << (c.fall_free_scale ? proved_scale_text(*c.fall_free_scale) + " x D" : std::string("-")) << " | "
         << (c.table ? std::to_string(c.table->size()) : std::string("-")) << " | " << fixed(c.seconds, 3)
         << " |\n";
   }
@@ -1034,7 +1041,7 @@ void add_design_commands(CLI::App& app, const OptionKit& k, Commands& c) {
   c.design->add_flag("--steps-bound", k.a.design.steps_bound,
                        "also prove the width bound of goal sets entered within each design's worst-case steps (1-11 s a target)");
   c.design->add_flag("--certify-front", k.a.design.certify_front,
-                       "also build and certify a table for every point of the width-steps front (slower)");
+                       "also build and certify a table for every point of the steps front (slower)");
   c.design->add_option("--threads", k.a.design.threads, "threads (0 = all cores)")->check(k.threads);
   c.design->add_option("--format", k.a.format, "also write the tables as: csv (always), mat")->check(CLI::IsMember({"csv", "mat"}));
   k.time_limit(c.design, k.a.design.time_limit, k.certifying);
@@ -1046,7 +1053,8 @@ void add_design_commands(CLI::App& app, const OptionKit& k, Commands& c) {
   c.limits->add_option("--threads", k.a.design.threads, "threads (0 = all cores)")->check(k.threads);
   c.limits
       ->add_option("--steps", k.a.limit_steps,
-                   "also prove the width bound of goal sets every speed enters within K worst-case steps (10-40 s)")
+                   "also prove the width and radius bounds of goal sets every speed enters within K worst-case steps "
+                   "(the radius 0.1-1.5 s a target, the width 10-40 s)")
       ->check(CLI::Range(1, 20));
   c.limits->add_option("--json", k.a.json_path, "write the bounds as JSON");
   k.time_limit(c.limits, k.a.design.time_limit, k.certifying);
