@@ -180,7 +180,7 @@ std::string proved_scale_text(double scale) {
 
 void print_design(const DesignReport& report, GoalMeasure measure, std::ostream& out) {
   out << "| controller | target (rad/s) | certified | goal set (rad/s) | radius | proved radius >= | within its steps >= | "
-         "ratio | width | steady speed, mean [5-95 %] | safe scale | fall-free up to | worst-case steps | nodes | seconds |\n"
+         "ratio | width | steady speed (Monte Carlo), mean [5-95 %] | safe scale | fall-free up to | worst-case steps | nodes | seconds |\n"
       << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const DesignedController& c : report.controllers) {
     const VerifyReport& r = c.certificate;
