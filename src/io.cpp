@@ -62,7 +62,11 @@ class YamlSection {
     }
   }
 
-  bool has(const std::string& key) const { return static_cast<bool>(node_[key]); }
+  /// Whether the section holds `key` (an optional key: named in a typo's suggestion either way).
+  bool has(const std::string& key) {
+    known_.insert(key);
+    return static_cast<bool>(node_[key]);
+  }
 
   YamlSection section(const std::string& key) {
     seen_.insert(key);
@@ -111,7 +115,15 @@ class YamlSection {
   void reject_unknown() const {
     for (const auto& entry : node_) {
       const std::string key = entry.first.Scalar();
-      if (!seen_.count(key)) throw InputError(source_ + ": unknown key '" + qualified(key) + "'");
+      if (seen_.count(key)) continue;
+      std::string message = source_ + ": unknown key '" + qualified(key) + "'";
+      for (const std::string& other : known_) {
+        if (!seen_.count(other) && edit_distance(other, key) <= 2) {
+          message += " (did you mean '" + qualified(other) + "'?)";
+          break;
+        }
+      }
+      throw InputError(message);
     }
   }
 
@@ -148,6 +160,7 @@ class YamlSection {
   std::string source_;
   std::string path_;
   std::set<std::string> seen_;
+  std::set<std::string> known_;  ///< optional keys asked for, present or not
 };
 
 void require(bool ok, const std::string& source, const std::string& key, double value, const std::string& rule) {

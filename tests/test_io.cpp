@@ -80,7 +80,9 @@ TEST(Config, ErrorsNameFileKeyAndValue) {
   expect_error("targets: [0.6393355926272212,", "targets: [3.0,", {"targets[0]", "3"});
   expect_error("  speed_max: 2.5573423705088847       # rad/s = 0.8 sqrt(g/l)\n", "\n", {"missing key", "limits.speed_max"});
   expect_error("table_points: 50", "table_points: 2.5", {"table_points", "whole number"});
-  expect_error("table_points: 50", "table_pionts: 50", {"unknown key", "table_pionts"});
+  expect_error("table_points: 50", "table_pionts: 50", {"unknown key", "table_pionts", "did you mean 'table_points'"});
+  // An optional key misspelt gets the key it looks like too.
+  expect_error("  max_nodes: 100", "  max_node: 100", {"unknown key 'engine.max_node'", "did you mean 'engine.max_nodes'"});
   // A required key misspelt: the message names the missing key and the typo.
   expect_error("mass: 9.91", "mas: 9.91", {"missing key", "walker.mass", "unknown key", "walker.mas'", "typo"});
   expect_error("  measured_pieces: 8", "  measured_pieces: 0", {"engine.measured_pieces", "0"});
