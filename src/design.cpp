@@ -250,19 +250,27 @@ DesignedController design_target(const Config& config, const WindowModel& model,
   }
   if (result.note.empty()) result.note = shortfall(result.certificate, options.max_steps);
   result.timed_out = result.timed_out || result.certificate.timed_out;
-  if (result.certified() && options.steady_runs > 0 && options.steady_steps > kSteadyFrom) {
+  result.seconds = since(start);
+  return result;
+}
+
+/// What only the kept design needs: the speed it walks at (Monte Carlo) and
+/// its float table's certificate.
+void finish_kept(const Config& config, const DesignOptions& options, const VerifyOptions& verify_options,
+                 DesignedController& c) {
+  const auto start = Clock::now();
+  if (c.certified() && options.steady_runs > 0 && options.steady_steps > kSteadyFrom) {
     SimulateOptions mc;
     mc.runs = options.steady_runs;
     mc.steps = options.steady_steps;
     mc.threads = 1;  // one target per thread
-    result.steady = steady_speed(config, *result.table, mc, kSteadyFrom);
+    c.steady = steady_speed(config, *c.table, mc, kSteadyFrom);
   }
-  if (result.certified() && options.float_table) {
-    result.float_table = result.table->in_binary32();
-    result.float_certificate = verify(config, *result.float_table, target, verify_options);
+  if (c.certified() && options.float_table) {
+    c.float_table = c.table->in_binary32();
+    c.float_certificate = verify(config, *c.float_table, c.target, verify_options);
   }
-  result.seconds = since(start);
-  return result;
+  c.seconds += since(start);
 }
 
 }  // namespace
@@ -340,13 +348,13 @@ double certified_size(const DesignedController& c, GoalMeasure measure) {
                                                  : std::numeric_limits<double>::infinity();
 }
 
-/// design_target with the margin beyond D (DesignOptions::safe_scale):
-/// models[0] keeps none, models[i] keeps scales[i - 1] (descending). A fixed
+/// design_target with the margin beyond D (DesignOptions::safe_scale), not
+/// yet finished (finish_kept): models[0] keeps none, models[i] keeps scales[i - 1] (descending). A fixed
 /// scale is kept if any controller keeps it; auto takes the first within the
 /// cost; else the design without margin, with a note.
-DesignedController design_with_margin(const Config& config, const std::vector<WindowModel>& models,
-                                      const std::vector<double>& scales, double target, const DesignOptions& options,
-                                      const VerifyOptions& verify_options) {
+DesignedController choose_margin(const Config& config, const std::vector<WindowModel>& models,
+                                 const std::vector<double>& scales, double target, const DesignOptions& options,
+                                 const VerifyOptions& verify_options) {
   const auto with_scale = [&](std::size_t i) {
     DesignedController c = design_target(config, models[i], target, options, verify_options);
     c.safe_scale = i == 0 ? 1.0 : scales[i - 1];
@@ -377,6 +385,15 @@ DesignedController design_with_margin(const Config& config, const std::vector<Wi
   return plain;
 }
 
+/// choose_margin's controller, finished (finish_kept).
+DesignedController design_with_margin(const Config& config, const std::vector<WindowModel>& models,
+                                      const std::vector<double>& scales, double target, const DesignOptions& options,
+                                      const VerifyOptions& verify_options) {
+  DesignedController c = choose_margin(config, models, scales, target, options, verify_options);
+  finish_kept(config, options, verify_options, c);
+  return c;
+}
+
 /// The options' checks that need no config, and the safe scales other
 /// than 1 that the design tries (DesignOptions::safe_scale, safe_scales).
 std::vector<double> checked_safe_scales(const DesignOptions& options) {
@@ -404,7 +421,8 @@ void prove_margins(const Config& config, const DesignOptions& options, const Ver
                                         std::max(options.fall_free_scale_max, c.safe_scale), 5, c.safe_scale);
     if (*c.fall_free_scale < c.safe_scale) {
       c.note += std::string(c.note.empty() ? "" : "; ") + "designed for " + fixed(c.safe_scale, 2) +
-                " x D but proved fall-free only up to " + fixed(*c.fall_free_scale, 2) + " x D";
+                " x D but proved fall-free only up to " + fixed(*c.fall_free_scale, 2) + " x D" +
+                (past(verify_options) ? " (the time limit stopped the proofs: unknown beyond)" : "");
     }
   }
   if (c.float_table && c.float_certificate && c.float_certificate->certified) {

@@ -273,8 +273,9 @@ std::optional<ExtractedTable> extract_table(const Synthesis& synthesis, const Le
   std::vector<Run> runs = greedy_runs(synthesis, x, held, blend, options.slopes, out);
   const double smax = model.config().limits.speed_max;
   if (std::any_of(runs.begin(), runs.end(), [&](const Run& r) { return !(r.ramp <= smax); })) {
-    // A ramp wider than the speed range: no table keeps the slopes. The
-    // closest table, with the usual blends, is built and refused.
+    // A ramp wider than the speed range (a tiny limit, or a change to an
+    // unserved piece's fallback command): this extraction cannot keep the
+    // slopes. The closest table, with the usual blends, is built and refused.
     out.slopes_kept = false;
     for (Run& r : runs) r.ramp = blend;
   }
@@ -282,9 +283,11 @@ std::optional<ExtractedTable> extract_table(const Synthesis& synthesis, const Le
   Nodes nodes = run_nodes(synthesis, x, runs, held);
   if (static_cast<int>(nodes.y.size()) > options.max_nodes) return std::nullopt;
   if (!std::is_sorted(nodes.y.begin(), nodes.y.end()) ||
-      std::adjacent_find(nodes.y.begin(), nodes.y.end()) != nodes.y.end() || nodes.y.front() != 0.0) {
-    // Ramps wider than the runs between them: no table keeps the slopes; the
-    // nodes in order, for the closest table.
+      std::adjacent_find(nodes.y.begin(), nodes.y.end()) != nodes.y.end() || nodes.y.front() != 0.0 ||
+      nodes.y.back() != smax) {
+    // Ramps wider than the runs between them, or reaching past an end of
+    // the speed range: this extraction does not keep the slopes; the nodes
+    // in order, for the closest table.
     out.slopes_kept = false;
     std::vector<std::size_t> order;
     for (std::size_t i = 0; i < nodes.y.size(); ++i) {

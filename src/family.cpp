@@ -176,11 +176,15 @@ Family design_family(const Config& config, std::vector<double> targets, const Fa
       c.certificate = verify(widened, sampled, c.target, direct);
       // Its margin beyond D proved again, of the table it now is.
       if (c.fall_free_scale) {
+        const double most = std::max(options.design.fall_free_scale_max, c.safe_scale);
         c.fall_free_scale = c.certificate.certified
-                                ? std::optional<double>(fall_free_scale(config, sampled, direct, std::max(2.0, c.safe_scale),
-                                                                        5, c.safe_scale))
+                                ? std::optional<double>(fall_free_scale(config, sampled, direct, most, 5, c.safe_scale))
                                 : std::nullopt;
       }
+      // What was proved of the table it no longer is.
+      c.float_table.reset();
+      c.float_certificate.reset();
+      c.float_fall_free_scale.reset();
       error = 0.0;
     }
     f.resampling_error = std::max(f.resampling_error, error + rounding);

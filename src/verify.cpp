@@ -363,7 +363,7 @@ double fall_free_scale(const Config& config, const ControllerTable& table, const
   double proved = 1.0, open = scale_max;
   if (holds(first)) {
     proved = first;
-    if (proved < scale_max && holds(scale_max)) return scale_max;
+    if (proved == scale_max || holds(scale_max)) return scale_max;
   } else {
     if (first == 1.0 || !holds(1.0)) return 0.0;
     open = first;

@@ -162,6 +162,8 @@ TEST(Verify, FallFreeBeyondDIsProvedOnlyWhereNoStepFalls) {
   const double s = fall_free_scale(c, table, quick(1000), 32.0, 6);
   EXPECT_GE(s, 1.0);
   EXPECT_TRUE(proved_fall_free(scaled(c, s), table, quick(1000)));
+  // A bracket of one scale: that scale, proved.
+  EXPECT_EQ(fall_free_scale(c, table, quick(1000), 2.0, 6, 2.0), 2.0);
 }
 
 // Soundness of the cell enclosures: random true speeds in a cell and random

@@ -1029,7 +1029,7 @@ void add_design_commands(CLI::App& app, const OptionKit& k, Commands& c) {
   c.design->add_option("--safe-scale", k.a.safe_scale,
                        "a margin beyond D: also keep every speed fall-free under this many times D, proved by the "
                        "verifier; goal set and steps stay those proved under D. 1 = none; auto (default): per target "
-                       "the largest of 1.5, 1.3, 1.2, 1.1 costing at most 10 % in radius");
+                       "the largest of 1.5, 1.3, 1.2, 1.1 costing at most 10 % in the objective's measure");
   c.design->add_option("--max-slope-push-off", k.a.design.max_slope.push_off,
                        "a limit on the table's push-off slope, kg m/s per rad/s of measured speed (default: none)")
       ->check(CLI::PositiveNumber);

@@ -62,7 +62,8 @@ struct DesignOptions {
   /// `safe_scales` whose certified goal set costs at most `safe_scale_cost`
   /// (relative, in `objective`) over the design without margin, in no more
   /// worst-case steps. Where no controller keeps a margin, the target is
-  /// designed without it (DesignedController::note says so).
+  /// designed without it; where the proof at S x D falls short of S, the
+  /// proved scale is reported (DesignedController::note says either).
   std::optional<double> safe_scale;
   std::vector<double> safe_scales = {1.5, 1.3, 1.2, 1.1};
   double safe_scale_cost = 0.10;

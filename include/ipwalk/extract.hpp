@@ -38,8 +38,9 @@ struct ExtractedTable {
   int runs = 0;           ///< constant-command runs before node removal
   int unserved = 0;       ///< pieces no single command could serve (the table still covers them)
   int rough_blends = 0;   ///< changes of command whose blend the engine could not confirm
-  /// The table keeps ExtractOptions::slopes (false: some run is shorter
-  /// than the ramps around it, and the table is only the closest one).
+  /// The table keeps ExtractOptions::slopes (false: a ramp wider than the
+  /// speed range, runs shorter than the ramps around them, a ramp past an end
+  /// of the range, or slopes over the limits: the table is only the closest).
   bool slopes_kept = true;
 };
 

@@ -165,7 +165,8 @@ class WindowModel {
   const DesignMargins& margins() const { return margins_; }
 
   /// Commanded push-offs at grid angle k that serve every target (within
-  /// [0, push_off_max]).
+  /// [0, push_off_max]); with a safe scale, also the guard of the window the
+  /// targets cover (DesignMargins::safe_scale).
   PushOffRange push_off_range(int k, std::span<const SpeedTarget<double>> targets) const;
   /// push_off_range at the grid angles first..first + 3 (first >= 0, first +
   /// 3 < angles()), evaluated at once on the vector path where the CPU has
