@@ -248,12 +248,6 @@ void bind_design(py::module_& m) {
         }
         o.objective = objective == "width" ? GoalMeasure::width : GoalMeasure::radius;
         o.safe_scale = safe_scale;
-        for (const auto& [name, limit] : {std::pair{"max_slope_push_off", max_slope_push_off},
-                                          std::pair{"max_slope_step_angle", max_slope_step_angle}}) {
-          if (limit && !(*limit > 0.0 && std::isfinite(*limit))) {
-            throw InputError(std::string("design: ") + name + " must be a positive number, got " + std::to_string(*limit));
-          }
-        }
         o.max_slope = SlopeLimits{max_slope_push_off, max_slope_step_angle};
         return released([&] {
           const DesignReport report = design(c.config, targets, o);

@@ -403,6 +403,12 @@ std::vector<double> checked_safe_scales(const DesignOptions& options) {
   if (options.max_nodes && *options.max_nodes < 4) {
     throw InputError("design: --max-nodes must be at least 4, got " + std::to_string(*options.max_nodes));
   }
+  for (const auto& [name, limit] : {std::pair{"--max-slope-push-off", options.max_slope.push_off},
+                                    std::pair{"--max-slope-step-angle", options.max_slope.step_angle}}) {
+    if (limit && !(*limit > 0.0 && std::isfinite(*limit))) {
+      throw InputError(std::string("design: ") + name + " must be a positive number, got " + fixed(*limit, 6));
+    }
+  }
   std::vector<double> scales = options.safe_scale ? std::vector<double>{*options.safe_scale} : options.safe_scales;
   for (double s : scales) {
     if (!(s >= 1.0 && s <= 100.0)) throw InputError("design: --safe-scale must lie in [1, 100], got " + fixed(s, 6));

@@ -19,6 +19,11 @@ struct Run {
   }
 };
 
+/// The command a share f of the way from a to b (the table's linear blend).
+Control<double> blend_of(const Control<double>& a, const Control<double>& b, double f) {
+  return {a.push_off + f * (b.push_off - a.push_off), a.step_angle + f * (b.step_angle - a.step_angle)};
+}
+
 class Extractor {
  public:
   Extractor(const Synthesis& s, const LevelSets& levels) : s_(s), levels_(levels), m_(s.model()) {
@@ -83,8 +88,7 @@ class Extractor {
   bool blend_serves(double y_lo, double y_hi, const Control<double>& a, const Control<double>& b) const {
     const auto t = s_.targets(DesignPiece{y_lo, y_hi}, levels_);
     for (double f : {0.0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875, 1.0}) {
-      const Control<double> u{a.push_off + f * (b.push_off - a.push_off), a.step_angle + f * (b.step_angle - a.step_angle)};
-      if (!(m_.slack(u, t) >= 0.0)) return false;
+      if (!(m_.slack(blend_of(a, b, f), t) >= 0.0)) return false;
     }
     return true;
   }
@@ -99,14 +103,11 @@ class Extractor {
     if (!(y_hi - y_lo <= m_.config().limits.speed_max)) return false;
     const double piece = s_.pieces().front().hi - s_.pieces().front().lo;
     const int parts = std::max(1, static_cast<int>(std::ceil(2.0 * (y_hi - y_lo) / piece)));
-    const auto mix = [&](double f) {
-      return Control<double>{a.push_off + f * (b.push_off - a.push_off), a.step_angle + f * (b.step_angle - a.step_angle)};
-    };
     for (int q = 0; q < parts; ++q) {
       const double f0 = static_cast<double>(q) / parts, f1 = static_cast<double>(q + 1) / parts;
       const auto t = s_.targets(DesignPiece{y_lo + f0 * (y_hi - y_lo), y_lo + f1 * (y_hi - y_lo)}, levels_);
       for (double f : {f0, 0.5 * (f0 + f1), f1}) {
-        if (!(m_.slack(mix(f), t) >= 0.0)) return false;
+        if (!(m_.slack(blend_of(a, b, f), t) >= 0.0)) return false;
       }
     }
     return true;
@@ -122,9 +123,7 @@ class Extractor {
     for (int q = 0; q < samples; ++q) {
       const double f = static_cast<double>(q) / (samples - 1);
       const double at = y[i] + f * span;
-      const Control<double> c{u[i].push_off + f * (u[k].push_off - u[i].push_off),
-                              u[i].step_angle + f * (u[k].step_angle - u[i].step_angle)};
-      if (!(m_.slack(c, s_.targets(DesignPiece{at, at}, levels_)) >= 0.0)) return false;
+      if (!(m_.slack(blend_of(u[i], u[k], f), s_.targets(DesignPiece{at, at}, levels_)) >= 0.0)) return false;
     }
     return true;
   }

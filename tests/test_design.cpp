@@ -205,6 +205,8 @@ TEST(Design, SlopeLimitsAreKeptByTheCertifiedTable) {
   }
   // Limits no table can keep (ramps wider than the speed range) are said at
   // once, not searched for ever.
+  limited.max_slope = SlopeLimits{-1.0, std::nullopt};
+  EXPECT_THROW(design(c, {c.targets[1]}, limited), InputError);
   limited.max_slope = SlopeLimits{1e-6, 1e-6};
   const DesignedController none = design(c, {c.targets[1]}, limited).controllers[0];
   EXPECT_FALSE(none.table.has_value());
