@@ -7,6 +7,7 @@
 #include <set>
 #include <tuple>
 
+#include "ipwalk/detail/io_text.hpp"
 #include "ipwalk/detail/parallel.hpp"
 #include "ipwalk/extract.hpp"
 #include "ipwalk/io.hpp"
@@ -406,12 +407,14 @@ std::vector<double> checked_safe_scales(const DesignOptions& options) {
   for (const auto& [name, limit] : {std::pair{"--max-slope-push-off", options.max_slope.push_off},
                                     std::pair{"--max-slope-step-angle", options.max_slope.step_angle}}) {
     if (limit && !(*limit > 0.0 && std::isfinite(*limit))) {
-      throw InputError(std::string("design: ") + name + " must be a positive number, got " + fixed(*limit, 6));
+      throw InputError(std::string("design: ") + name + " must be a positive number, got " + detail::format_double(*limit));
     }
   }
   std::vector<double> scales = options.safe_scale ? std::vector<double>{*options.safe_scale} : options.safe_scales;
   for (double s : scales) {
-    if (!(s >= 1.0 && s <= 100.0)) throw InputError("design: --safe-scale must lie in [1, 100], got " + fixed(s, 6));
+    if (!(s >= 1.0 && s <= 100.0)) {
+      throw InputError("design: --safe-scale must be 'auto' or lie in [1, 100], got " + detail::format_double(s));
+    }
   }
   std::erase(scales, 1.0);
   return scales;
@@ -574,20 +577,25 @@ nlohmann::json front_json(const DesignedController& c) {
   return front;
 }
 
-}  // namespace
-
-namespace {
+/// What a robot needs beside the table, in summary_json and to_json alike:
+/// the speed it walks at, the float header's certificate, the margin beyond
+/// D and the table's slopes.
+void add_deployment_json(const DesignedController& c, nlohmann::json& j) {
+  j["steady_speed"] = c.steady ? to_json(*c.steady) : nlohmann::json();
+  j["float_header"] = float_json(c);
+  j["safe_scale"] = c.safe_scale;
+  j["fall_free_scale"] = c.fall_free_scale ? nlohmann::json(*c.fall_free_scale) : nlohmann::json();
+  j["steepest_slope"] = slope_json(c);
+}
 
 nlohmann::json steps_bound_json(const std::optional<StepsBound>& b) {
   if (!b) return nlohmann::json();
   return {{"steps", b->steps}, {"bound", b->goal.bound}, {"from_reach", b->from_reach}, {"seconds", b->goal.seconds}};
 }
 
-/// size / bound, or null without a goal set or a positive bound.
-nlohmann::json ratio_json(const std::optional<double>& size, const std::optional<double>& bound) {
-  if (!size.has_value() || !bound.has_value()) return nullptr;
-  const double s = size.value(), b = bound.value();
-  return b > 0.0 ? nlohmann::json(s / b) : nlohmann::json();
+/// size / bound, or null without a size (no goal set) or a positive bound.
+nlohmann::json ratio_json(const nlohmann::json& size, const std::optional<double>& bound) {
+  return size.is_number() && bound && *bound > 0.0 ? nlohmann::json(size.get<double>() / *bound) : nlohmann::json();
 }
 
 std::optional<double> bound_of(const std::optional<GoalBound>& b) {
@@ -602,17 +610,17 @@ std::optional<double> bound_of(const std::optional<StepsBound>& b) {
 nlohmann::json summary_json(const DesignedController& c) {
   const VerifyReport& r = c.certificate;
   const bool goal = c.table && r.goal_set;
-  const std::optional<double> width = goal ? std::optional<double>(width_of(*r.goal_set)) : std::nullopt;
-  const std::optional<double> radius =
-      goal ? std::optional<double>(measure_of(*r.goal_set, c.target, GoalMeasure::radius)) : std::nullopt;
+  const nlohmann::json width = goal ? nlohmann::json(width_of(*r.goal_set)) : nlohmann::json();
+  const nlohmann::json radius =
+      goal ? nlohmann::json(measure_of(*r.goal_set, c.target, GoalMeasure::radius)) : nlohmann::json();
   const auto number = [](const std::optional<double>& x) { return x ? nlohmann::json(*x) : nlohmann::json(); };
   nlohmann::json j = {{"name", c.name},
                       {"target", c.target},
                       {"max_steps_asked", c.max_steps ? nlohmann::json(*c.max_steps) : nlohmann::json()},
                       {"certified", c.certified()},
                       {"goal_set", range_json(c.table ? r.goal_set : std::nullopt)},
-                      {"width", number(width)},
-                      {"radius", number(radius)},
+                      {"width", width},
+                      {"radius", radius},
                       {"radius_lower_bound", number(bound_of(c.radius_bound))},
                       {"radius_ratio", ratio_json(radius, bound_of(c.radius_bound))},
                       {"max_steps_to_goal", c.table && r.max_steps_to_goal ? nlohmann::json(*r.max_steps_to_goal)
@@ -623,11 +631,6 @@ nlohmann::json summary_json(const DesignedController& c) {
                       {"steps_width_ratio", ratio_json(width, bound_of(c.steps_bound))},
                       {"steps_radius_lower_bound", steps_bound_json(c.steps_radius_bound)},
                       {"steps_radius_ratio", ratio_json(radius, bound_of(c.steps_radius_bound))},
-                      {"steady_speed", c.steady ? to_json(*c.steady) : nlohmann::json()},
-                      {"float_header", float_json(c)},
-                      {"safe_scale", c.safe_scale},
-                      {"fall_free_scale", number(c.fall_free_scale)},
-                      {"steepest_slope", slope_json(c)},
                       {"designed_goal", c.table ? nlohmann::json(c.designed_goal) : nlohmann::json()},
                       {"front", front_json(c)},
                       {"nodes", c.table ? nlohmann::json(c.table->size()) : nlohmann::json()},
@@ -635,6 +638,7 @@ nlohmann::json summary_json(const DesignedController& c) {
                       {"timed_out", c.timed_out},
                       {"seconds", c.seconds}};
   if (!c.note.empty()) j["note"] = c.note;
+  add_deployment_json(c, j);
   return j;
 }
 
@@ -669,11 +673,7 @@ nlohmann::json to_json(const DesignedController& c, const Config& config) {
                       {"safe_fraction", r.safe_fraction},
                       {"fails_fraction", r.fails_fraction},
                       {"unknown_fraction", r.unknown_fraction}};
-  j["steady_speed"] = c.steady ? to_json(*c.steady) : nlohmann::json();
-  j["float_header"] = float_json(c);
-  j["safe_scale"] = c.safe_scale;
-  j["fall_free_scale"] = c.fall_free_scale ? nlohmann::json(*c.fall_free_scale) : nlohmann::json();
-  j["steepest_slope"] = slope_json(c);
+  add_deployment_json(c, j);
   j["design"] = {{"max_steps_asked", c.max_steps ? nlohmann::json(*c.max_steps) : nlohmann::json()},
                  {"designed_goal", c.designed_goal},
                  {"designed_steps", c.designed_steps},

@@ -102,9 +102,8 @@ void run_block(const Config& config, const detail::LaneTable& table, int steps, 
   }
 }
 
-}  // namespace
-
-SimulationReport simulate(const Config& config, const ControllerTable& table, const SimulateOptions& options) {
+/// InputError unless the runs and steps lie within their bounds.
+void require_sizes(const SimulateOptions& options) {
   if (options.runs < 0 || options.runs > SimulateOptions::kMaxRuns) {
     throw InputError("simulate: --runs " + std::to_string(options.runs) + " must lie in [0, " +
                      std::to_string(SimulateOptions::kMaxRuns) + "]");
@@ -113,6 +112,12 @@ SimulationReport simulate(const Config& config, const ControllerTable& table, co
     throw InputError("simulate: --steps " + std::to_string(options.steps) + " must lie in [0, " +
                      std::to_string(SimulateOptions::kMaxSteps) + "]");
   }
+}
+
+}  // namespace
+
+SimulationReport simulate(const Config& config, const ControllerTable& table, const SimulateOptions& options) {
+  require_sizes(options);
   const auto start = std::chrono::steady_clock::now();
   const Deadline limit(options.time_limit, "simulate");
   std::vector<RunResult> runs(static_cast<std::size_t>(options.runs));
@@ -173,9 +178,7 @@ SteadySpeed steady_speed(const Config& config, const ControllerTable& table, con
     throw InputError("simulate: the steady state's first step " + std::to_string(from_step) + " must lie in [0, " +
                      std::to_string(options.steps) + ")");
   }
-  if (options.runs < 0 || options.runs > SimulateOptions::kMaxRuns) {
-    throw InputError("simulate: --runs " + std::to_string(options.runs) + " out of range");
-  }
+  require_sizes(options);
   // Per run: its sum and a histogram of speeds, joined in run order, so the
   // answer does not depend on the thread count.
   constexpr int kBins = 4096;

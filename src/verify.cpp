@@ -291,6 +291,17 @@ void summarise(const Config& config, const TransitionTable& loop, VerifyReport& 
 
 }  // namespace
 
+namespace {
+
+/// InputError unless the verifier's cell count lies in [1, kMaxCells].
+void require_cells(int cells) {
+  if (cells < 1 || cells > kMaxCells) {
+    throw InputError("verify: --cells " + std::to_string(cells) + " must lie in [1, " + std::to_string(kMaxCells) + "]");
+  }
+}
+
+}  // namespace
+
 Config with_input_rounding(const Config& config, const ControllerTable& table) {
   if (table.arithmetic() == Arithmetic::binary64) return config;
   // |float(y) - y| <= 2^-24 |y| (+ the float underflow) for |y| <= speed_max + dw.
@@ -303,9 +314,7 @@ Config with_input_rounding(const Config& config, const ControllerTable& table) {
 
 VerifyReport verify(const Config& config, const ControllerTable& table, double target, const VerifyOptions& options) {
   require_subnormals();
-  if (options.cells < 1 || options.cells > kMaxCells) {
-    throw InputError("verify: --cells " + std::to_string(options.cells) + " must lie in [1, " + std::to_string(kMaxCells) + "]");
-  }
+  require_cells(options.cells);
   if (!(target >= 0.0 && target <= config.limits.speed_max)) {
     throw InputError("verify: --target " + std::to_string(target) + " is outside [0, speed_max = " +
                      std::to_string(config.limits.speed_max) + "]");
@@ -337,9 +346,7 @@ VerifyReport verify(const Config& config, const ControllerTable& table, double t
 bool proved_fall_free(const Config& config, const ControllerTable& table, const VerifyOptions& options) {
   require_subnormals();
   const int n = options.cells > 0 ? options.cells : config.verify_cells;
-  if (n < 1 || n > kMaxCells) {
-    throw InputError("verify: --cells " + std::to_string(n) + " must lie in [1, " + std::to_string(kMaxCells) + "]");
-  }
+  require_cells(n);
   const Config checked = with_input_rounding(config, table);
   ClosedLoopOptions loop_options = options.closed_loop;
   loop_options.threads = 1;

@@ -670,12 +670,7 @@ nlohmann::json mat_stability(const std::string& method, const std::vector<std::o
 int run_design(const Config& config, Args a) {
   a.design.max_steps = parse_max_steps(a.max_steps);
   a.design.objective = a.objective == "width" ? GoalMeasure::width : GoalMeasure::radius;
-  if (a.safe_scale != "auto") {
-    a.design.safe_scale = number_option("design --safe-scale", a.safe_scale, false);
-    if (!(*a.design.safe_scale >= 1.0 && *a.design.safe_scale <= 100.0)) {
-      throw InputError("design: --safe-scale must be 'auto' or lie in [1, 100], got " + a.safe_scale);
-    }
-  }
+  if (a.safe_scale != "auto") a.design.safe_scale = number_option("design --safe-scale", a.safe_scale, false);  // range: design()
   prepare_out_dir(a.out_dir);
   const bool terminal = isatty(STDERR_FILENO) != 0;
   const DesignReport report = design(config, a.targets, a.design, [&](const std::string& message) {
